@@ -1,0 +1,405 @@
+"""One shared-memory block: an N-slot seqlock with one writer and any number of readers.
+
+ARCHITECTURE.md "Block protocol". Binary form (all little-endian, offsets in bytes):
+
+    header (256 B)  u64 words: 0 magic "AVSNBLK1", 1 version, 2 header size, 3 slots,
+                    4 logical size, 5 slot size, 6-7 layout hash (16 B), 8 writer pid;
+                    16 latest slot index, 17 publish count (own cache line, written per publish);
+                    24 read retries, 25 read failures (written by readers, approximate)
+    slot i          meta (64 B): i64 seq, capture_ns, publish_ns, frame_id, valid
+                    then the fields at the offsets of the BlockSpec
+
+Writer: pick slot ``(latest + 1) % N``, make its seq odd, fill meta and fields, make seq even
+(``+2`` in total), then publish the index in ``latest`` and bump the publish count. Reader: load
+``latest``, load that slot's seq, copy the whole slot out, load seq again; accept only if it was
+even and unchanged, else retry (bounded, counted). With N slots the writer must lap N-1 other
+slots before it can touch the one a reader is copying, so retries are rare unless the writer is
+much faster than one copy.
+
+Memory ordering. Every counter is an aligned 8-byte numpy store or load, which x86-64 performs as
+one instruction (no tearing). x86-64 is TSO: stores become visible in program order and loads are
+not reordered with other loads, and every numpy call is an opaque C call the compiler cannot move
+other memory accesses across. So "seq odd -> data -> seq even -> latest" is seen in that order by
+every reader, and "seq -> data -> seq" is read in that order. That is the whole assumption. On
+ARM (aarch64) or POWER the hardware may reorder both, and a correct port needs a release barrier
+(``dmb ish`` / ``stlr``) before the even seq store and before the ``latest`` store, and acquire
+barriers (``ldar`` / ``dmb ishld``) after the first seq load and before the second; pure Python
+cannot emit them, so that port needs a small C helper (or ``std::atomic`` via a compiled module).
+
+A reader never hands out a view into shared memory: :meth:`Block.read` returns a
+:class:`Snapshot` whose arrays live in private memory (one copy of the slot per read).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from .layout import HEADER_SIZE, SLOT_META_SIZE, BlockSpec
+from .shm import open_segment, segment_name, unlink_segment
+
+MAGIC = int.from_bytes(b"AVSNBLK1", "little")
+_H_MAGIC, _H_VERSION, _H_HEADER, _H_SLOTS, _H_SIZE, _H_SLOT_SIZE, _H_HASH0, _H_HASH1, _H_PID = range(9)
+_H_LATEST, _H_COUNT = 16, 17
+_H_RETRIES, _H_FAILURES = 24, 25
+_M_SEQ, _M_CAPTURE, _M_PUBLISH, _M_FRAME, _M_VALID = range(5)
+DEFAULT_MAX_RETRIES = 100
+
+
+class BlockError(RuntimeError):
+    """Base class of block errors."""
+
+
+class BlockMissing(BlockError):
+    """The segment does not exist (the supervisor has not created it, or the run is gone)."""
+
+
+class BlockMismatch(BlockError):
+    """The segment exists but was made from another declaration (magic, version, hash or size)."""
+
+
+class BlockWriteError(BlockError, ValueError):
+    """A write was refused (missing/extra field, wrong dtype or shape); the block is unchanged."""
+
+
+class WriterConflict(BlockError):
+    """Another live process already writes this block (one writer per block)."""
+
+
+@dataclasses.dataclass
+class Snapshot:
+    """A private copy of one published slot. ``data`` maps field name -> ndarray (owned copy)."""
+
+    seq: int
+    capture_ns: int
+    publish_ns: int
+    frame_id: int
+    valid: bool
+    data: dict[str, np.ndarray]
+
+    def age_s(self, now_ns: int | None = None) -> float:
+        """Seconds since ``capture_ns`` (CLOCK_MONOTONIC, comparable across processes)."""
+        return ((time.monotonic_ns() if now_ns is None else now_ns) - self.capture_ns) * 1e-9
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name]
+
+
+class Block:
+    """A handle on one block segment. Use :meth:`create` (owner) or :meth:`attach`.
+
+    Outcome of the last :meth:`read` is in ``last_outcome``: ``"ok"``, ``"empty"`` (never
+    written), ``"stale"`` (older than asked) or ``"torn"`` (every retry overlapped a write).
+    ``retries`` and ``failures`` count this handle's retried copies and given-up reads.
+    """
+
+    def __init__(self, spec: BlockSpec, run_id: str, shm, owner: bool, max_retries: int):
+        self.spec = spec
+        self.run_id = run_id
+        self.name = segment_name(run_id, spec.name)
+        self.owner = owner
+        self.max_retries = max_retries
+        self.retries = 0
+        self.failures = 0
+        self.last_outcome = "empty"
+        self._shm = shm
+        self._claimed = False
+        buf = shm.buf
+        self._hdr = np.ndarray((32,), np.uint64, buffer=buf, offset=0)
+        self._metas = []
+        self._slots_u8 = []
+        self._fields = []  # per slot: list of (name, view)
+        for i in range(spec.slots):
+            base = HEADER_SIZE + i * spec.slot_size
+            self._metas.append(np.ndarray((8,), np.int64, buffer=buf, offset=base))
+            self._slots_u8.append(np.ndarray((spec.slot_size,), np.uint8, buffer=buf, offset=base))
+            self._fields.append(
+                [
+                    (
+                        f.name,
+                        np.ndarray(f.shape, f.dtype, buffer=buf, offset=base + SLOT_META_SIZE + f.offset),
+                    )
+                    for f in spec.fields.values()
+                ]
+            )
+        # (name, dtype, shape, offset into a private slot copy)
+        self._layout = [(f.name, f.dtype, f.shape, SLOT_META_SIZE + f.offset) for f in spec.fields.values()]
+
+    # ------------------------------------------------------------------ lifecycle
+    @classmethod
+    def create(cls, spec: BlockSpec, run_id: str, max_retries: int = DEFAULT_MAX_RETRIES) -> Block:
+        """Create the segment (fails if it exists) and write its header. Owner side (supervisor)."""
+        name = segment_name(run_id, spec.name)
+        try:
+            shm = open_segment(name, create=True, size=spec.total_size)
+        except FileExistsError as e:
+            raise BlockError(f"segment {name} already exists (another run with id '{run_id}'?)") from e
+        block = cls(spec, run_id, shm, owner=True, max_retries=max_retries)
+        hdr = block._hdr
+        hdr[_H_VERSION] = spec.version
+        hdr[_H_HEADER] = HEADER_SIZE
+        hdr[_H_SLOTS] = spec.slots
+        hdr[_H_SIZE] = spec.total_size
+        hdr[_H_SLOT_SIZE] = spec.slot_size
+        h = np.frombuffer(spec.layout_hash, np.uint64)
+        hdr[_H_HASH0], hdr[_H_HASH1] = h[0], h[1]
+        hdr[_H_LATEST] = spec.slots - 1  # the first write goes to slot 0
+        hdr[_H_MAGIC] = MAGIC  # last: a half-made header never looks valid
+        return block
+
+    @classmethod
+    def attach(cls, spec: BlockSpec, run_id: str, max_retries: int = DEFAULT_MAX_RETRIES) -> Block:
+        """Attach an existing segment; refuses a missing one or one made from another declaration."""
+        name = segment_name(run_id, spec.name)
+        try:
+            shm = open_segment(name, create=False)
+        except FileNotFoundError as e:
+            raise BlockMissing(f"no segment {name} (is the run '{run_id}' up?)") from e
+        if shm.size < HEADER_SIZE:
+            shm.close()
+            raise BlockMismatch(
+                f"{name}: segment is {shm.size} B, smaller than a header; expected {spec.total_size} B"
+            )
+        hdr = np.ndarray((32,), np.uint64, buffer=shm.buf, offset=0)
+        found = {
+            "magic": int(hdr[_H_MAGIC]),
+            "version": int(hdr[_H_VERSION]),
+            "hash": (
+                int(hdr[_H_HASH0]).to_bytes(8, "little") + int(hdr[_H_HASH1]).to_bytes(8, "little")
+            ).hex(),
+            "size": int(hdr[_H_SIZE]),
+        }
+        del hdr
+        expected = {
+            "magic": MAGIC,
+            "version": spec.version,
+            "hash": spec.layout_hash.hex(),
+            "size": spec.total_size,
+        }
+        for key in ("magic", "version", "hash", "size"):
+            if found[key] != expected[key] or (key == "size" and shm.size < spec.total_size):
+                shm.close()
+                raise BlockMismatch(
+                    f"{name}: {key} mismatch: segment has {found[key]!r}, "
+                    f"layout '{spec.name}' expects {expected[key]!r}"
+                )
+        return cls(spec, run_id, shm, owner=False, max_retries=max_retries)
+
+    def close(self) -> None:
+        """Drop this process's mapping (views first, or the mmap refuses to close)."""
+        if self._shm is None:
+            return
+        self._hdr = None
+        self._metas = self._slots_u8 = self._fields = []
+        self._shm.close()
+        self._shm = None
+
+    def unlink(self) -> None:
+        """Remove the segment name (owner side). Existing mappings stay valid until closed."""
+        unlink_segment(self.name)
+
+    def __enter__(self) -> Block:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ header
+    @property
+    def publish_count(self) -> int:
+        """How many writes were published so far (monotonic)."""
+        return int(self._hdr[_H_COUNT])
+
+    @property
+    def writer_pid(self) -> int:
+        return int(self._hdr[_H_PID])
+
+    @property
+    def shared_retries(self) -> tuple[int, int]:
+        """(retries, failures) summed over every reader of this block (approximate)."""
+        return int(self._hdr[_H_RETRIES]), int(self._hdr[_H_FAILURES])
+
+    def latest_meta(self) -> tuple[int, int, int, bool]:
+        """(seq, capture_ns, frame_id, valid) of the latest slot, without copying data (may race)."""
+        meta = self._metas[int(self._hdr[_H_LATEST])]
+        return int(meta[_M_SEQ]), int(meta[_M_CAPTURE]), int(meta[_M_FRAME]), bool(meta[_M_VALID])
+
+    # ------------------------------------------------------------------ write
+    def _check(self, data: dict[str, Any] | None, valid: bool) -> list[tuple[np.ndarray, Any]]:
+        fields = self.spec.fields
+        if data is None:
+            if valid:
+                raise BlockWriteError(f"block '{self.spec.name}': data=None is only allowed with valid=False")
+            return []
+        if not isinstance(data, dict):
+            raise BlockWriteError(
+                f"block '{self.spec.name}': expected a dict of fields, got {type(data).__name__}"
+            )
+        missing = [n for n in fields if n not in data]
+        if missing:
+            raise BlockWriteError(f"block '{self.spec.name}': missing field '{missing[0]}'")
+        extra = [n for n in data if n not in fields]
+        if extra:
+            raise BlockWriteError(f"block '{self.spec.name}': unknown field '{extra[0]}'")
+        out = []
+        for f in fields.values():
+            value = data[f.name]
+            if isinstance(value, (np.ndarray, np.generic)):
+                if value.dtype != f.dtype:
+                    raise BlockWriteError(
+                        f"block '{self.spec.name}', field '{f.name}': dtype {value.dtype}, expected {f.dtype}"
+                    )
+                arr = value
+            else:
+                arr = _from_python(value, f, self.spec.name)
+            if arr.shape != f.shape:
+                raise BlockWriteError(
+                    f"block '{self.spec.name}', field '{f.name}': shape {arr.shape}, expected {f.shape}"
+                )
+            out.append(arr)
+        return out
+
+    def write(
+        self,
+        data: dict[str, Any] | None,
+        *,
+        capture_ns: int | None = None,
+        frame_id: int = 0,
+        valid: bool = True,
+    ) -> int:
+        """Publish one snapshot; returns its seq. Every field is checked before memory is touched.
+
+        ``capture_ns`` defaults to now (CLOCK_MONOTONIC); pass the upstream one to carry it through
+        the pipeline. ``valid=False`` with ``data=None`` publishes "no meaningful data" (zeroed).
+        """
+        arrays = self._check(data, valid)
+        if not self._claimed:
+            self._claim_writer()
+        hdr = self._hdr
+        i = (int(hdr[_H_LATEST]) + 1) % self.spec.slots
+        meta = self._metas[i]
+        seq = int(meta[_M_SEQ])
+        if seq & 1:  # a writer died mid-write; its slot is garbage either way
+            seq += 1
+        meta[_M_SEQ] = seq + 1  # odd: being written
+        if arrays:
+            for (_, view), arr in zip(self._fields[i], arrays, strict=True):
+                np.copyto(view, arr, casting="no")
+        else:
+            for _, view in self._fields[i]:
+                view.fill(0)
+        meta[_M_CAPTURE] = time.monotonic_ns() if capture_ns is None else capture_ns
+        meta[_M_FRAME] = frame_id
+        meta[_M_VALID] = 1 if valid else 0
+        meta[_M_PUBLISH] = time.monotonic_ns()
+        meta[_M_SEQ] = seq + 2  # even: complete
+        hdr[_H_LATEST] = i
+        hdr[_H_COUNT] += 1
+        return seq + 2
+
+    def _claim_writer(self) -> None:
+        pid = os.getpid()
+        other = int(self._hdr[_H_PID])
+        if other not in (0, pid):
+            from .shm import pid_alive
+
+            if pid_alive(other):
+                raise WriterConflict(f"block '{self.spec.name}' is already written by live pid {other}")
+        self._hdr[_H_PID] = pid
+        self._claimed = True
+
+    # ------------------------------------------------------------------ read
+    def read(self, max_age_s: float | None = None, out: Snapshot | None = None) -> Snapshot | None:
+        """Copy out the latest snapshot, or ``None`` if never written, stale, or torn every retry.
+
+        ``max_age_s``: "fresh or nothing"; a snapshot whose ``capture_ns`` is older is refused.
+        ``out``: a Snapshot from an earlier read of this block whose private buffer is reused (its
+        old contents are overwritten); saves the allocation on large blocks.
+        """
+        hdr = self._hdr
+        metas = self._metas
+        slots = self._slots_u8
+        size = self.spec.slot_size
+        if out is not None and out._buf is not None and out._buf.size == size:
+            buf = out._buf
+        else:
+            buf = np.empty(size, np.uint8)
+        for attempt in range(self.max_retries + 1):
+            i = int(hdr[_H_LATEST])
+            meta = metas[i]
+            s1 = int(meta[_M_SEQ])
+            if s1 == 0:
+                self.last_outcome = "empty"
+                return None
+            if not s1 & 1:
+                np.copyto(buf, slots[i])
+                if int(meta[_M_SEQ]) == s1:
+                    break
+            if attempt < self.max_retries:
+                self.retries += 1
+                hdr[_H_RETRIES] += 1
+        else:
+            self.failures += 1
+            hdr[_H_FAILURES] += 1
+            self.last_outcome = "torn"
+            return None
+        m = buf[:40].view(np.int64)
+        capture_ns = int(m[_M_CAPTURE])
+        if max_age_s is not None and time.monotonic_ns() - capture_ns > max_age_s * 1e9:
+            self.last_outcome = "stale"
+            return None
+        data = {
+            name: np.ndarray(shape, dtype, buffer=buf, offset=off) for name, dtype, shape, off in self._layout
+        }
+        snap = Snapshot(
+            int(m[_M_SEQ]), capture_ns, int(m[_M_PUBLISH]), int(m[_M_FRAME]), bool(m[_M_VALID]), data
+        )
+        snap._buf = buf
+        self.last_outcome = "ok"
+        return snap
+
+    def read_fresh(self) -> Snapshot | None:
+        """:meth:`read` with the block's own ``max_age_ms`` from the layout."""
+        return self.read(max_age_s=self.spec.max_age_ms * 1e-3)
+
+    def wait_newer(self, count: int, timeout_s: float, poll: str = "yield") -> bool:
+        """Wait until ``publish_count > count``. ``poll``: "spin", "yield" (sched_yield) or "sleep".
+
+        See docs/runtime.md for what each costs: spinning burns a core, yielding burns it only when
+        nothing else wants it, sleeping adds the timer slack (~50-100 us) to the latency.
+        """
+        hdr = self._hdr
+        deadline = time.monotonic() + timeout_s
+        n = 0
+        while int(hdr[_H_COUNT]) <= count:
+            n += 1
+            if n & 63 == 0 and time.monotonic() > deadline:
+                return False
+            if poll == "yield":
+                os.sched_yield()
+            elif poll == "sleep":
+                time.sleep(50e-6)
+        return True
+
+
+Snapshot._buf = None  # the private slot copy a Snapshot's arrays live in (set by Block.read)
+
+
+def _from_python(value: Any, f, block: str) -> np.ndarray:
+    """Python scalars / lists for convenience, refused when they do not fit the field's dtype."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as e:
+        raise BlockWriteError(f"block '{block}', field '{f.name}': cannot convert {value!r}") from e
+    kind, want = arr.dtype.kind, f.dtype.kind
+    ok = (want == "b" and kind == "b") or (want in "iu" and kind in "iub") or (want == "f" and kind in "iuf")
+    if not ok:
+        raise BlockWriteError(f"block '{block}', field '{f.name}': {arr.dtype} value, expected {f.dtype}")
+    converted = arr.astype(f.dtype)
+    if want in "iu" and not np.array_equal(converted, arr):
+        raise BlockWriteError(f"block '{block}', field '{f.name}': {value!r} does not fit {f.dtype}")
+    return converted

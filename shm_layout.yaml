@@ -1,0 +1,1 @@
+runtime/shm_layout.yaml
