@@ -253,6 +253,12 @@ class Layout:
         data["roles"] = list(self.roles) + [r for r in roles if r not in self.roles]
         return layout_from_dict(data, source=self.source)
 
+    def restricted(self, writers: set[str]) -> Layout:
+        """Only the blocks written by ``writers`` (a run's roles and "supervisor")."""
+        blocks = {n: s for n, s in self.blocks.items() if s.writer in writers}
+        roles = tuple(r for r in self.roles if r in writers)
+        return Layout(self.version, blocks, roles, self.status_fields, self.source)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain data (YAML/JSON safe) that :func:`layout_from_dict` turns back into this layout."""
         blocks = {}

@@ -1,0 +1,1 @@
+../runtime/run_bench_graph.yaml

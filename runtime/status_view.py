@@ -1,0 +1,91 @@
+"""The status table: per role (state, pid, loop rate, step time p50/p99, heartbeat age, restarts)
+and per block (update rate, data age, frame, read retries), read from the run's blocks.
+
+Used by the supervisor's live display and by ``avsn-supervisor status`` in another process; both
+only read blocks (the supervisor's own view of each child comes from the control block).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+
+from .block import Block, BlockError
+from .layout import Layout
+from .role import STATE_NAMES
+
+SUPERVISOR_STATES = ["pending", "running", "backoff", "external", "stopped", "failed"]
+
+
+class StatusView:
+    """Attached read handles on every block of a run, and the rates between two samples."""
+
+    def __init__(self, run_id: str, layout: Layout, roles: list[dict]):
+        self.run_id = run_id
+        self.layout = layout
+        self.roles = roles
+        self.blocks: dict[str, Block] = {}
+        for name, spec in layout.blocks.items():
+            with contextlib.suppress(BlockError):
+                self.blocks[name] = Block.attach(spec, run_id)
+        self._prev: dict[str, tuple[float, int]] = {}
+
+    def close(self) -> None:
+        for b in self.blocks.values():
+            b.close()
+        self.blocks = {}
+
+    def render(self, header: str = "", events: list[str] | None = None) -> str:
+        now_s = time.monotonic()
+        now_ns = time.monotonic_ns()
+        control = self.blocks.get("control")
+        csnap = control.read() if control else None
+        lines = [header] if header else []
+        lines.append(
+            f"{'ROLE':<22}{'STATE':<10}{'PID':>8}{'RATE_HZ':>9}{'P50_MS':>8}{'P99_MS':>8}"
+            f"{'HB_AGE_MS':>10}{'RESTARTS':>9}{'STALE':>7}{'ERR':>5}"
+        )
+        for r in self.roles:
+            i, name = r["index"], r["name"]
+            sup_state = SUPERVISOR_STATES[int(csnap.data["role_state"][i])] if csnap else "?"
+            restarts = int(csnap.data["role_restarts"][i]) if csnap else 0
+            st = self.blocks.get(f"status_{name}")
+            snap = st.read() if st else None
+            if snap is None:
+                lines.append(f"{name:<22}{sup_state:<10}{'-':>8}")
+                continue
+            d = snap.data
+            state = STATE_NAMES[int(d["state"])] if 0 <= int(d["state"]) < len(STATE_NAMES) else "?"
+            if sup_state in ("backoff", "failed", "pending"):
+                state = sup_state
+            hb_ms = (now_ns - int(d["heartbeat_ns"])) * 1e-6
+            lines.append(
+                f"{name:<22}{state:<10}{int(d['pid']):>8}{float(d['loop_rate_hz']):>9.1f}"
+                f"{float(d['loop_p50_ms']):>8.2f}{float(d['loop_p99_ms']):>8.2f}{hb_ms:>10.0f}"
+                f"{restarts:>9}{int(d['stale_inputs']):>7}{int(d['errors']):>5}"
+            )
+        lines.append("")
+        lines.append(
+            f"{'BLOCK':<26}{'WRITER':<20}{'RATE_HZ':>9}{'AGE_MS':>10}{'FRAME':>9}{'RETRIES':>9}{'FAILS':>7}"
+        )
+        for name, b in self.blocks.items():
+            if name.startswith("status_") or name == "control":
+                continue
+            count = b.publish_count
+            prev = self._prev.get(name)
+            rate = (count - prev[1]) / (now_s - prev[0]) if prev and now_s > prev[0] else 0.0
+            self._prev[name] = (now_s, count)
+            if count:
+                _, capture_ns, frame, valid = b.latest_meta()
+                age = f"{(now_ns - capture_ns) * 1e-6:.1f}" + ("" if valid else "!")
+                frame_s = str(frame)
+            else:
+                age, frame_s = "-", "-"
+            retries, fails = b.shared_retries
+            lines.append(
+                f"{name:<26}{b.spec.writer:<20}{rate:>9.1f}{age:>10}{frame_s:>9}{retries:>9}{fails:>7}"
+            )
+        if events:
+            lines.append("")
+            lines.extend(events[-6:])
+        return "\n".join(lines)

@@ -1,0 +1,477 @@
+"""The supervisor: creates a run's blocks, starts its roles, watches them, stops and cleans up.
+
+ARCHITECTURE.md "Processes and the supervisor". One run:
+
+1. ``prepare`` validates everything before anything exists in /dev/shm: the run config, the layout
+   (plus the config's extra blocks and a status block per role), every role kind and its params.
+2. ``start`` sweeps segments of dead runs, writes the manifest, creates every block and starts each
+   role (except ``--except`` ones) as ``python -m avsn.runtime.cli proc ROLE --run ID --supervised``,
+   the entry point of the debug launch ``avsn-proc``, in its own session (a terminal's Ctrl-C reaches
+   only the supervisor, which then stops the roles in order) with its output in the run dir.
+3. ``run`` polls every child every 10 ms (a dead one is seen within ~10 ms) and reads its heartbeat
+   (a hung one, no beat for 2.5 heartbeat periods, is killed). A failed role restarts after an
+   exponential backoff; more than ``max_restarts`` failures in ``window_s`` stop the whole run.
+4. ``shutdown`` stops roles in reverse order (rl first, so the robot is told to stop before its
+   inputs go away): control-block request, then SIGTERM, then SIGKILL; then unlinks every segment.
+
+A child notices its supervisor's death at once (PR_SET_PDEATHSIG -> SIGTERM, plus a parent-pid
+check in the loop), so killing the supervisor with SIGKILL leaves no role behind; the segments it
+leaves are swept by the next start (or ``avsn-supervisor clean``).
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import dataclasses
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from avsn.config import ConfigError, from_dict, to_dict
+
+from . import manifest as mf
+from .block import Block
+from .layout import MAX_ROLES, LayoutError, load_layout
+from .registry import RoleKindError, resolve_role_class
+from .run_config import RunConfig
+from .shm import list_segments, pid_alive, run_ids_in_shm, unlink_segment
+from .status_view import StatusView
+
+log = logging.getLogger("avsn.supervisor")
+PENDING, RUNNING, BACKOFF, EXTERNAL, STOPPED, FAILED = range(6)
+POLL_S = 0.01
+
+
+class UsageError(ValueError):
+    """Bad input on the command line or in a config: exit code 2, nothing created."""
+
+
+@dataclasses.dataclass
+class Child:
+    name: str
+    index: int
+    config: object
+    external: bool
+    log_path: Path
+    proc: subprocess.Popen | None = None
+    state: int = PENDING
+    started_at: float = 0.0
+    restart_at: float = 0.0
+    restarts: int = 0
+    consecutive: int = 0
+    failures: collections.deque = dataclasses.field(default_factory=collections.deque)
+    last_reason: str = ""
+
+
+def segments_in_use(names: list[str]) -> set[str]:
+    """Which of these /dev/shm names some live process has mapped (scans /proc/*/maps)."""
+    wanted = {f"/dev/shm/{n}" for n in names}
+    used = set()
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/maps") as f:
+                for line in f:
+                    path = line.rstrip("\n").split(maxsplit=5)[-1] if line.count(" ") >= 5 else ""
+                    path = path.removesuffix(" (deleted)")
+                    if path in wanted:
+                        used.add(path[len("/dev/shm/") :])
+        except OSError:
+            continue
+    return used
+
+
+def sweep_dead_runs() -> list[str]:
+    """Unlink the segments of every run whose supervisor is dead; returns what was removed.
+
+    A run with a manifest is dead when its supervisor pid is. Segments without a manifest (left by
+    a test or a benchmark that was killed) are removed only if no live process maps them.
+    """
+    removed = []
+    for run_id in run_ids_in_shm():
+        names = list_segments(run_id)
+        try:
+            m = mf.read_manifest(run_id)
+            dead = not pid_alive(int(m.get("supervisor_pid", 0)))
+            candidates = names if dead else []
+        except (mf.ManifestError, ValueError):
+            dead = True
+            in_use = segments_in_use(names)
+            candidates = [n for n in names if n not in in_use]
+        for name in candidates:
+            if unlink_segment(name):
+                removed.append(name)
+        if dead:
+            with contextlib.suppress(ValueError):
+                mf.remove_manifest(run_id)
+    return removed
+
+
+def new_run_id() -> str:
+    return time.strftime("%Y%m%d-%H%M%S") + f"-{os.getpid() % 100000}"
+
+
+class Supervisor:
+    def __init__(
+        self,
+        config: RunConfig,
+        config_path: str,
+        run_id: str | None = None,
+        except_roles: tuple[str, ...] = (),
+        duration_s: float | None = None,
+        out=None,
+        live: bool | None = None,
+    ):
+        self.config = config
+        self.config_path = config_path
+        self.run_id = run_id or new_run_id()
+        self.except_roles = tuple(except_roles)
+        self.duration_s = duration_s
+        self.out = out if out is not None else sys.stdout
+        self.live = self.out.isatty() if live is None else live
+        self.children: list[Child] = []
+        self.blocks: dict[str, Block] = {}
+        self.events: list[str] = []
+        self._stop_reason: str | None = None
+        self._failure: str | None = None
+        self._last_control_write = 0.0
+
+    # ------------------------------------------------------------------ prepare
+    def prepare(self) -> None:
+        """Validate everything; raise UsageError naming the bad input. Creates nothing."""
+        try:
+            mf.run_dir(self.run_id)
+        except ValueError as e:
+            raise UsageError(str(e)) from e
+        names = [r.name for r in self.config.roles]
+        for name in self.except_roles:
+            if name not in names:
+                raise UsageError(f"--except {name}: no such role in the run (roles: {', '.join(names)})")
+        if len(names) > MAX_ROLES:
+            raise UsageError(f"at most {MAX_ROLES} roles per run, got {len(names)}")
+        try:
+            base = load_layout(self.config.layout)
+            # blocks whose writer is not part of this run are not created (a benchmark-graph run
+            # has no camera_raw); every block a role of the run writes, and control, are
+            self.layout = base.extended(self.config.blocks, roles=names).restricted({*names, "supervisor"})
+        except LayoutError as e:
+            raise UsageError(str(e)) from e
+        self.role_params = {}
+        for r in self.config.roles:
+            try:
+                cls = resolve_role_class(r.kind)
+            except RoleKindError as e:
+                raise UsageError(f"role '{r.name}': {e}") from e
+            try:
+                self.role_params[r.name] = from_dict(cls.Params, r.params, source=f"roles.{r.name}.params")
+            except ConfigError as e:
+                raise UsageError(str(e)) from e
+            except TypeError as e:
+                raise UsageError(f"role '{r.name}': bad params: {e}") from e
+            for key in ("input", "output", "answer"):
+                block = getattr(self.role_params[r.name], key, None)
+                if isinstance(block, str) and block not in self.layout.blocks:
+                    raise UsageError(f"role '{r.name}': params.{key} names unknown block '{block}'")
+        if mf.manifest_path(self.run_id).exists():
+            try:
+                m = mf.read_manifest(self.run_id)
+                if pid_alive(int(m.get("supervisor_pid", 0))):
+                    raise UsageError(
+                        f"run id '{self.run_id}' is in use by live supervisor {m['supervisor_pid']}"
+                    )
+            except mf.ManifestError:
+                pass
+
+    # ------------------------------------------------------------------ start
+    def start(self) -> None:
+        swept = sweep_dead_runs()
+        if swept:
+            self._event(f"swept {len(swept)} segment(s) of dead runs")
+        leftovers = list_segments(self.run_id)
+        if leftovers:
+            raise UsageError(f"segments of run '{self.run_id}' exist and are in use: {leftovers[0]} ...")
+        rdir = mf.run_dir(self.run_id)
+        rdir.mkdir(parents=True, exist_ok=True)
+        for i, r in enumerate(self.config.roles):
+            self.children.append(Child(r.name, i, r, r.name in self.except_roles, rdir / f"{r.name}.log"))
+        manifest = {
+            "run_id": self.run_id,
+            "supervisor_pid": os.getpid(),
+            "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "config_path": str(self.config_path),
+            "config": to_dict(self.config),
+            "layout": self.layout.to_dict(),
+            "clock": self.config.clock,
+            "roles": [
+                {
+                    "name": c.name,
+                    "kind": c.config.kind,
+                    "index": c.index,
+                    "external": c.external,
+                    "log": str(c.log_path),
+                }
+                for c in self.children
+            ],
+            "segments": [f"avsn.{self.run_id}.{b}" for b in self.layout.blocks],
+            "python": sys.executable,
+        }
+        mf.write_manifest(self.run_id, manifest)  # before the segments: a sweep never takes a starting run
+        try:
+            for name, spec in self.layout.blocks.items():
+                self.blocks[name] = Block.create(spec, self.run_id)
+        except Exception:
+            self._unlink_all()
+            mf.remove_manifest(self.run_id)
+            raise
+        self._write_control(run_state=0, force=True)
+        for c in self.children:
+            if c.external:
+                c.state = EXTERNAL
+                self._event(f"{c.name}: external (start it with: avsn-proc {c.name} --run {self.run_id})")
+            else:
+                self._spawn(c)
+        self._write_control(run_state=1, force=True)
+
+    def _spawn(self, c: Child) -> None:
+        cmd = [sys.executable, "-m", "avsn.runtime.cli", "proc", c.name, "--run", self.run_id, "--supervised"]
+        env = dict(os.environ, AVSN_SUPERVISOR_PID=str(os.getpid()), PYTHONUNBUFFERED="1")
+        with open(c.log_path, "ab") as logf:
+            c.proc = subprocess.Popen(
+                cmd,
+                stdin=subprocess.DEVNULL,
+                stdout=logf,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+            )
+        c.state = RUNNING
+        c.started_at = time.monotonic()
+        self._write_control(force=True)
+
+    # ------------------------------------------------------------------ control block
+    def _write_control(
+        self, run_state: int | None = None, stop_request: int = 0, force: bool = False
+    ) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_control_write < 0.1:
+            return
+        self._last_control_write = now
+        if run_state is not None:
+            self._run_state = run_state
+        pids = np.zeros(MAX_ROLES, np.int64)
+        states = np.zeros(MAX_ROLES, np.int32)
+        restarts = np.zeros(MAX_ROLES, np.int32)
+        mask = 0
+        for c in self.children:
+            pids[c.index] = c.proc.pid if c.proc is not None and c.proc.poll() is None else 0
+            states[c.index] = c.state
+            restarts[c.index] = c.restarts
+            if c.state == STOPPED:
+                mask |= 1 << c.index
+        self.blocks["control"].write(
+            {
+                "run_state": np.int32(self._run_state),
+                "clock_mode": np.int32(1 if self.config.clock == "lockstep" else 0),
+                "stop_request": np.int32(stop_request or getattr(self, "_stop_all", 0)),
+                "stop_mask": np.uint64(mask | getattr(self, "_stop_mask", 0)),
+                "lockstep_tick_limit": np.int64(self.config.lockstep_tick_limit),
+                "supervisor_pid": np.int64(os.getpid()),
+                "role_pid": pids,
+                "role_state": states,
+                "role_restarts": restarts,
+            }
+        )
+
+    # ------------------------------------------------------------------ run
+    def _event(self, text: str) -> None:
+        line = time.strftime("%H:%M:%S ") + text
+        self.events.append(line)
+        log.info(text)
+
+    def _on_signal(self, signum, frame) -> None:
+        self._stop_reason = signal.Signals(signum).name
+
+    def request_stop(self, reason: str) -> None:
+        self._stop_reason = reason
+
+    def run(self) -> int:
+        """Start, supervise until duration / signal / failure, shut down. Returns the exit code."""
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        view = None
+        try:
+            self.start()
+            view = StatusView(
+                self.run_id, self.layout, [{"name": c.name, "index": c.index} for c in self.children]
+            )
+            t0 = time.monotonic()
+            next_show = t0 + (0.5 if self.live else 2.0)
+            while self._stop_reason is None:
+                now = time.monotonic()
+                if self.duration_s is not None and now - t0 >= self.duration_s:
+                    self._stop_reason = f"duration {self.duration_s:g} s reached"
+                    break
+                self._watch(now)
+                if self._failure:
+                    break
+                self._write_control()
+                if now >= next_show:
+                    self._show(view, now - t0)
+                    next_show = now + (self.config.status_interval_s if self.live else 5.0)
+                time.sleep(POLL_S)
+            if view is not None:
+                self._show(view, time.monotonic() - t0)
+        except Exception as e:
+            self._failure = self._failure or f"supervisor error: {e!r}"
+            log.exception("supervisor error")
+        finally:
+            if view is not None:
+                view.close()
+            self.shutdown()
+            for s, h in old.items():
+                signal.signal(s, h)
+        if self._failure:
+            print(f"avsn-supervisor: run {self.run_id} stopped: {self._failure}", file=sys.stderr)
+            return 1
+        print(f"avsn-supervisor: run {self.run_id} stopped cleanly ({self._stop_reason})", file=self.out)
+        return 0
+
+    def _show(self, view: StatusView, uptime_s: float) -> None:
+        header = f"run {self.run_id}  clock {self.config.clock}  uptime {uptime_s:6.1f} s  (Ctrl-C stops)"
+        text = view.render(header, self.events)
+        if self.live:
+            self.out.write("\x1b[H\x1b[J" + text + "\n")
+        else:
+            self.out.write(text + "\n\n")
+        self.out.flush()
+
+    def _watch(self, now: float) -> None:
+        for c in self.children:
+            if c.state == RUNNING:
+                code = c.proc.poll()
+                if code is not None:
+                    how = f"exit code {code}" if code >= 0 else f"killed by {signal.Signals(-code).name}"
+                    self._failed(c, now, how)
+                    continue
+                hung = self._hung(c, now)
+                if hung:
+                    c.proc.kill()
+                    c.proc.wait()
+                    self._failed(c, now, hung)
+                    continue
+                if c.consecutive and now - c.started_at > self.config.restart.healthy_after_s:
+                    c.consecutive = 0
+            elif c.state == BACKOFF and now >= c.restart_at:
+                c.restarts += 1
+                self._event(f"{c.name}: restart {c.restarts}")
+                self._spawn(c)
+
+    def _hung(self, c: Child, now: float) -> str | None:
+        snap = self.blocks[f"status_{c.name}"].read()
+        cfg = c.config
+        beat_ok = snap is not None and int(snap.data["pid"]) == c.proc.pid
+        if not beat_ok or int(snap.data["state"]) <= 1:  # not beating yet / in setup
+            if now - c.started_at > cfg.startup_timeout_s:
+                return f"hung: no heartbeat {cfg.startup_timeout_s:g} s after start"
+            return None
+        age_s = (time.monotonic_ns() - int(snap.data["heartbeat_ns"])) * 1e-9
+        if age_s > 2.5 * cfg.heartbeat_s:
+            period_ms = cfg.heartbeat_s * 1e3
+            return f"hung: no heartbeat for {age_s * 1e3:.0f} ms (heartbeat period {period_ms:.0f} ms)"
+        return None
+
+    def _failed(self, c: Child, now: float, how: str) -> None:
+        c.last_reason = how
+        c.failures.append(now)
+        policy = self.config.restart
+        while c.failures and now - c.failures[0] > policy.window_s:
+            c.failures.popleft()
+        if len(c.failures) > policy.max_restarts:
+            c.state = FAILED
+            self._failure = (
+                f"role '{c.name}' failed {len(c.failures)} times within {policy.window_s:g} s "
+                f"(restart budget {policy.max_restarts}); last failure: {how}; log: {c.log_path}"
+            )
+            self._event(self._failure)
+            tail = _tail(c.log_path)
+            if tail:
+                print(f"--- last lines of {c.log_path} ---\n{tail}", file=sys.stderr)
+            return
+        c.consecutive += 1
+        delay = min(policy.backoff_initial_s * 2 ** (c.consecutive - 1), policy.backoff_max_s)
+        c.state = BACKOFF
+        c.restart_at = now + delay
+        self._event(f"{c.name}: {how}; restarting in {delay:.2f} s")
+        self._write_control(force=True)
+
+    # ------------------------------------------------------------------ shutdown
+    def shutdown(self) -> None:
+        """Stop roles in reverse order, then unlink every segment and the manifest."""
+        if "control" in self.blocks:
+            self._stop_mask = 0
+            self._write_control(run_state=2, force=True)
+            for c in reversed(self.children):
+                self._stop_child(c)
+            self._stop_all = 1  # external (avsn-proc) roles see this and stop too
+            self._write_control(run_state=3, force=True)
+            self._wait_external()
+        else:
+            for c in reversed(self.children):
+                self._stop_child(c)
+        self._unlink_all()
+        mf.remove_manifest(self.run_id)
+
+    def _stop_child(self, c: Child) -> None:
+        if c.proc is None or c.proc.poll() is not None:
+            if c.state not in (FAILED, EXTERNAL):
+                c.state = STOPPED
+            return
+        self._stop_mask = getattr(self, "_stop_mask", 0) | (1 << c.index)
+        if "control" in self.blocks:
+            self._write_control(force=True)
+        timeout = c.config.stop_timeout_s
+        for sig, wait_s in ((None, timeout), (signal.SIGTERM, 1.0), (signal.SIGKILL, 5.0)):
+            if sig is not None:
+                c.proc.send_signal(sig)
+            try:
+                c.proc.wait(timeout=wait_s)
+                break
+            except subprocess.TimeoutExpired:
+                self._event(
+                    f"{c.name}: did not stop within {wait_s:g} s" + (f" of {sig.name}" if sig else "")
+                )
+        if c.state != FAILED:
+            c.state = STOPPED
+
+    def _wait_external(self, timeout_s: float = 3.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        for c in self.children:
+            if not c.external:
+                continue
+            snap = self.blocks[f"status_{c.name}"].read()
+            pid = int(snap.data["pid"]) if snap is not None else 0
+            while pid and pid_alive(pid) and int(snap.data["state"]) < 5 and time.monotonic() < deadline:
+                time.sleep(0.02)
+                snap = self.blocks[f"status_{c.name}"].read()
+
+    def _unlink_all(self) -> None:
+        for b in self.blocks.values():
+            b.close()
+            b.unlink()
+        self.blocks = {}
+        for name in list_segments(self.run_id):  # anything created under our id by someone else
+            unlink_segment(name)
+
+
+def _tail(path: Path, n: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
+    except OSError:
+        return ""
