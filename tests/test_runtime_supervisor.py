@@ -10,17 +10,15 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 
 import numpy as np
 import pytest
-from runtime_helpers import sweep, unique_run_id
-
 from avsn.runtime import Block
 from avsn.runtime.layout import layout_from_dict
 from avsn.runtime.manifest import read_manifest
 from avsn.runtime.shm import list_segments, pid_alive
+from runtime_helpers import sweep, unique_run_id
 
 CLI = [sys.executable, "-m", "avsn.runtime.cli"]
 
@@ -285,7 +283,10 @@ def test_hung_role_is_detected_by_heartbeat_and_restarted(runs, tmp_path):
 
 def test_role_that_keeps_failing_stops_the_run_naming_it(runs, tmp_path):
     # relay_2 claims to write bench_relay_1, whose writer is relay_1: it fails at every start
-    extra = "  - {name: relay_2, kind: relay, heartbeat_s: 0.1, params: {input: bench_frame, output: bench_relay_1}}\n"
+    extra = (
+        "  - {name: relay_2, kind: relay, heartbeat_s: 0.1,"
+        " params: {input: bench_frame, output: bench_relay_1}}\n"
+    )
     text = write_config(tmp_path, max_restarts=2).read_text().replace("blocks:", extra + "blocks:", 1)
     path = tmp_path / "failing.yaml"
     path.write_text(text)
