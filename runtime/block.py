@@ -6,7 +6,8 @@ ARCHITECTURE.md "Block protocol". Binary form (all little-endian, offsets in byt
                     4 logical size, 5 slot size, 6-7 layout hash (16 B), 8 writer pid;
                     16 latest slot index, 17 publish count (own cache line, written per publish);
                     24 read retries, 25 read failures (written by readers, approximate)
-    slot i          meta (64 B): i64 seq, capture_ns, publish_ns, frame_id, valid
+    slot i          meta (64 B): i64 seqlock counter, capture_ns, publish_ns, frame_id, valid,
+                    publish number (1 = the block's first write)
                     then the fields at the offsets of the BlockSpec
 
 Writer: pick slot ``(latest + 1) % N``, make its seq odd, fill meta and fields, make seq even
@@ -46,7 +47,7 @@ MAGIC = int.from_bytes(b"AVSNBLK1", "little")
 _H_MAGIC, _H_VERSION, _H_HEADER, _H_SLOTS, _H_SIZE, _H_SLOT_SIZE, _H_HASH0, _H_HASH1, _H_PID = range(9)
 _H_LATEST, _H_COUNT = 16, 17
 _H_RETRIES, _H_FAILURES = 24, 25
-_M_SEQ, _M_CAPTURE, _M_PUBLISH, _M_FRAME, _M_VALID = range(5)
+_M_SEQ, _M_CAPTURE, _M_PUBLISH, _M_FRAME, _M_VALID, _M_NUMBER = range(6)
 DEFAULT_MAX_RETRIES = 100
 
 
@@ -72,7 +73,11 @@ class WriterConflict(BlockError):
 
 @dataclasses.dataclass
 class Snapshot:
-    """A private copy of one published slot. ``data`` maps field name -> ndarray (owned copy)."""
+    """A private copy of one published slot. ``seq`` is the write's publish number (1, 2, ...).
+
+    ``data`` maps field name -> ndarray for array fields and a numpy scalar (``np.int32`` ...) for
+    scalar fields (shape ``[]``), all in this process's own memory.
+    """
 
     seq: int
     capture_ns: int
@@ -126,8 +131,19 @@ class Block:
                     for f in spec.fields.values()
                 ]
             )
-        # (name, dtype, shape, offset into a private slot copy)
-        self._layout = [(f.name, f.dtype, f.shape, SLOT_META_SIZE + f.offset) for f in spec.fields.values()]
+        # one structured dtype over a whole slot: a private copy of the slot is turned into field
+        # arrays by one view and one index per field (cheaper than an ndarray per field)
+        fields = list(spec.fields.values())
+        self._slot_dtype = np.dtype(
+            {
+                "names": [f.name for f in fields],
+                "formats": [(f.dtype, f.shape) if f.shape else f.dtype for f in fields],
+                "offsets": [SLOT_META_SIZE + f.offset for f in fields],
+                "itemsize": spec.slot_size,
+            }
+        )
+        self._names = [f.name for f in fields]
+        self._wlayout = [(f.name, f.dtype, f.shape) for f in fields]
 
     # ------------------------------------------------------------------ lifecycle
     @classmethod
@@ -224,43 +240,42 @@ class Block:
         return int(self._hdr[_H_RETRIES]), int(self._hdr[_H_FAILURES])
 
     def latest_meta(self) -> tuple[int, int, int, bool]:
-        """(seq, capture_ns, frame_id, valid) of the latest slot, without copying data (may race)."""
+        """(publish number, capture_ns, frame_id, valid) of the latest slot, no copy (may race)."""
         meta = self._metas[int(self._hdr[_H_LATEST])]
-        return int(meta[_M_SEQ]), int(meta[_M_CAPTURE]), int(meta[_M_FRAME]), bool(meta[_M_VALID])
+        return int(meta[_M_NUMBER]), int(meta[_M_CAPTURE]), int(meta[_M_FRAME]), bool(meta[_M_VALID])
 
     # ------------------------------------------------------------------ write
-    def _check(self, data: dict[str, Any] | None, valid: bool) -> list[tuple[np.ndarray, Any]]:
-        fields = self.spec.fields
+    def _check(self, data: dict[str, Any] | None, valid: bool) -> list[np.ndarray]:
+        name = self.spec.name
         if data is None:
             if valid:
-                raise BlockWriteError(f"block '{self.spec.name}': data=None is only allowed with valid=False")
+                raise BlockWriteError(f"block '{name}': data=None is only allowed with valid=False")
             return []
         if not isinstance(data, dict):
-            raise BlockWriteError(
-                f"block '{self.spec.name}': expected a dict of fields, got {type(data).__name__}"
-            )
-        missing = [n for n in fields if n not in data]
-        if missing:
-            raise BlockWriteError(f"block '{self.spec.name}': missing field '{missing[0]}'")
-        extra = [n for n in data if n not in fields]
-        if extra:
-            raise BlockWriteError(f"block '{self.spec.name}': unknown field '{extra[0]}'")
+            raise BlockWriteError(f"block '{name}': expected a dict of fields, got {type(data).__name__}")
         out = []
-        for f in fields.values():
-            value = data[f.name]
+        for fname, dtype, shape in self._wlayout:
+            try:
+                value = data[fname]
+            except KeyError:
+                raise BlockWriteError(f"block '{name}': missing field '{fname}'") from None
+            if type(value) is np.ndarray and value.dtype == dtype and value.shape == shape:
+                out.append(value)  # the fast path: an array of the declared dtype and shape
+                continue
             if isinstance(value, (np.ndarray, np.generic)):
-                if value.dtype != f.dtype:
+                if value.dtype != dtype:
                     raise BlockWriteError(
-                        f"block '{self.spec.name}', field '{f.name}': dtype {value.dtype}, expected {f.dtype}"
+                        f"block '{name}', field '{fname}': dtype {value.dtype}, expected {dtype}"
                     )
-                arr = value
+                arr = np.asarray(value)
             else:
-                arr = _from_python(value, f, self.spec.name)
-            if arr.shape != f.shape:
-                raise BlockWriteError(
-                    f"block '{self.spec.name}', field '{f.name}': shape {arr.shape}, expected {f.shape}"
-                )
+                arr = _from_python(value, self.spec.fields[fname], name)
+            if arr.shape != shape:
+                raise BlockWriteError(f"block '{name}', field '{fname}': shape {arr.shape}, expected {shape}")
             out.append(arr)
+        if len(data) != len(out):
+            extra = next(k for k in data if k not in self.spec.fields)
+            raise BlockWriteError(f"block '{name}': unknown field '{extra}'")
         return out
 
     def write(
@@ -271,7 +286,7 @@ class Block:
         frame_id: int = 0,
         valid: bool = True,
     ) -> int:
-        """Publish one snapshot; returns its seq. Every field is checked before memory is touched.
+        """Publish one snapshot; returns its number. Every field is checked before memory is touched.
 
         ``capture_ns`` defaults to now (CLOCK_MONOTONIC); pass the upstream one to carry it through
         the pipeline. ``valid=False`` with ``data=None`` publishes "no meaningful data" (zeroed).
@@ -288,18 +303,21 @@ class Block:
         meta[_M_SEQ] = seq + 1  # odd: being written
         if arrays:
             for (_, view), arr in zip(self._fields[i], arrays, strict=True):
-                np.copyto(view, arr, casting="no")
+                view[...] = arr  # dtype and shape already checked; cheaper than np.copyto
         else:
             for _, view in self._fields[i]:
                 view.fill(0)
-        meta[_M_CAPTURE] = time.monotonic_ns() if capture_ns is None else capture_ns
+        now = time.monotonic_ns()
+        meta[_M_CAPTURE] = now if capture_ns is None else capture_ns
+        meta[_M_PUBLISH] = now
         meta[_M_FRAME] = frame_id
         meta[_M_VALID] = 1 if valid else 0
-        meta[_M_PUBLISH] = time.monotonic_ns()
+        number = int(hdr[_H_COUNT]) + 1
+        meta[_M_NUMBER] = number
         meta[_M_SEQ] = seq + 2  # even: complete
         hdr[_H_LATEST] = i
-        hdr[_H_COUNT] += 1
-        return seq + 2
+        hdr[_H_COUNT] = number
+        return number
 
     def _claim_writer(self) -> None:
         pid = os.getpid()
@@ -347,17 +365,13 @@ class Block:
             hdr[_H_FAILURES] += 1
             self.last_outcome = "torn"
             return None
-        m = buf[:40].view(np.int64)
-        capture_ns = int(m[_M_CAPTURE])
+        _, capture_ns, publish_ns, frame_id, valid, number = buf[:48].view(np.int64).tolist()
         if max_age_s is not None and time.monotonic_ns() - capture_ns > max_age_s * 1e9:
             self.last_outcome = "stale"
             return None
-        data = {
-            name: np.ndarray(shape, dtype, buffer=buf, offset=off) for name, dtype, shape, off in self._layout
-        }
-        snap = Snapshot(
-            int(m[_M_SEQ]), capture_ns, int(m[_M_PUBLISH]), int(m[_M_FRAME]), bool(m[_M_VALID]), data
-        )
+        rec = buf.view(self._slot_dtype)  # shape (1,): [0] gives an array field or a numpy scalar
+        data = {name: rec[name][0] for name in self._names}
+        snap = Snapshot(number, capture_ns, publish_ns, frame_id, valid != 0, data)
         snap._buf = buf
         self.last_outcome = "ok"
         return snap

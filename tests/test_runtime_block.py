@@ -48,7 +48,7 @@ def test_every_dtype_and_shape_round_trips(run_id, dtype, shape):
             tail = np.array([k, 2 * k, 255], np.uint8)
             w.write({"x": x, "tail": tail}, capture_ns=1000 + k, frame_id=k)
             snap = r.read()
-            assert snap.frame_id == k and snap.capture_ns == 1000 + k and snap.valid
+            assert snap.frame_id == k and snap.capture_ns == 1000 + k and snap.valid and snap.seq == k + 1
             assert snap.data["x"].dtype == np.dtype(dtype) and snap.data["x"].shape == shape
             np.testing.assert_array_equal(snap.data["x"], x)
             np.testing.assert_array_equal(snap.data["tail"], tail)
@@ -191,3 +191,19 @@ for b in blocks:
     assert res.stdout.strip() == "306.0"
     assert "leaked" not in res.stderr and "resource_tracker" not in res.stderr, res.stderr
     assert list_segments(run_id) == []
+
+
+def test_a_second_live_writer_is_refused(run_id):
+    import os
+
+    from avsn.runtime import WriterConflict
+
+    spec = build_block_spec("wc", [("x", "int64", ())], writer="w", max_age_ms=100)
+    with Block.create(spec, run_id) as owner, Block.attach(spec, run_id) as other:
+        owner._hdr[8] = os.getppid()  # as if a live process (our parent) had written it
+        with pytest.raises(WriterConflict, match=str(os.getppid())):
+            other.write({"x": 1})
+        owner._hdr[8] = 2**22 + 12345  # a pid that is not alive: a restarted writer takes over
+        other.write({"x": 2})
+        assert other.writer_pid == os.getpid()
+        owner.unlink()
