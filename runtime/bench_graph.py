@@ -64,13 +64,18 @@ class Relay(Role):
     class Params:
         input: str
         output: str
+        # a block fed back from downstream (like fusion reading r1_action), read as the latest
+        # value: in lockstep it must not be waited for
+        feedback: str | None = None
 
     def __init__(self, ctx, params):
         super().__init__(ctx, params)
-        self.inputs = [params.input]
+        self.inputs = [params.input] + ([params.feedback] if params.feedback else [])
         self.required = {params.input}
         self.outputs = [params.output]
         self.trigger = params.input
+        if params.feedback:
+            self.latest_inputs = {params.feedback}
 
     def step(self, inputs):
         s = inputs[self.params.input]

@@ -339,7 +339,26 @@ def run_pair(transport, size_name, spec, n, schedule, rate_hz, wait, run_id) -> 
         "one_way_us": _stats(one_way),
         "rtt_us": _stats(np.asarray(rtt)),
         "receiver_cpu": cpu / wall if wall > 0 else None,
+        "_raw": (np.asarray(one_way), np.asarray(rtt), cpu, wall),
     }
+
+
+def _merge(runs: list[dict]) -> dict:
+    """One result from several rounds of the same pair: percentiles over all their samples."""
+    out = dict(runs[0])
+    one_way = np.concatenate([r["_raw"][0] for r in runs])
+    rtt = np.concatenate([r["_raw"][1] for r in runs])
+    cpu, wall = sum(r["_raw"][2] for r in runs), sum(r["_raw"][3] for r in runs)
+    out.update(
+        n=int(rtt.size),
+        late=sum(r["late"] for r in runs),
+        rounds=len(runs),
+        one_way_us=_stats(one_way),
+        rtt_us=_stats(rtt),
+        receiver_cpu=cpu / wall if wall > 0 else None,
+    )
+    out.pop("_raw")
+    return out
 
 
 def _stats(ns) -> dict:
@@ -599,6 +618,44 @@ def render(results: dict) -> str:
     return "\n".join(lines)
 
 
+def markdown(results: dict) -> str:
+    """The same figures as :func:`render`, as markdown tables (for docs/benchmarks.md)."""
+    lines = [
+        f"Machine: {results['machine']}. Command: `{results['command']}`",
+        "",
+        "| transport | payload | bytes | schedule | wait | n | 1-way p50 | p99 | p99.9 | max "
+        "| RTT p50 | p99 | max | receiver CPU |",
+        "|---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results["pairs"]:
+        sched = r["schedule"] + (f" @ {r['rate_hz']:g} Hz" if r["rate_hz"] else "")
+        ow, rt = r["one_way_us"], r["rtt_us"]
+        cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
+        lines.append(
+            f"| {r['transport']} | {r['payload']} | {r['bytes']} | {sched} | {r['wait']} | {r['n']} "
+            f"| {_fmt(ow, 'p50')} | {_fmt(ow, 'p99')} | {_fmt(ow, 'p99.9')} | {_fmt(ow, 'max')} "
+            f"| {_fmt(rt, 'p50')} | {_fmt(rt, 'p99')} | {_fmt(rt, 'max')} | {cpu} |"
+        )
+    lines.append("")
+    lines.append("Times in microseconds.")
+    for name, why in results["skipped"].items():
+        lines.append(f"Skipped {name}: {why}.")
+    text = render(results).split("\n")
+    extra = [ln for ln in text if ln.startswith(("copy cost", "supervisor detection"))]
+    if extra:
+        lines += ["", *[f"- {ln}" for ln in extra]]
+    if "pipeline" in results:
+        lines += ["", "| block | samples | capture->publish p50 | p99 | max |", "|---|---:|---:|---:|---:|"]
+        for n, st in results["pipeline"].items():
+            lines.append(
+                f"| {n} | {st['samples']} | {_fmt(st, 'p50')} | {_fmt(st, 'p99')} | {_fmt(st, 'max')} |"
+            )
+    if results.get("targets"):
+        lines += ["", "Targets (computed by the tool from the rows above):", ""]
+        lines += [f"- {t}" for t in results["targets"]]
+    return "\n".join(lines)
+
+
 def targets(results: dict) -> list[str]:
     out = []
 
@@ -649,9 +706,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sections", default="pairs,copy,detect", help="pairs,copy,detect,pipeline")
     p.add_argument("--pipeline-config", help="run config for the pipeline section (default graph)")
     p.add_argument("--pipeline-seconds", type=float, default=5.0)
+    p.add_argument("--rounds", type=int, default=1, help="repeat every run this often, interleaved")
     p.add_argument("--quick", action="store_true", help="a tenth of the pings (a smoke run)")
     p.add_argument("--json", help="also write the results as JSON to this file ('-' for stdout)")
+    p.add_argument("--markdown", help="also write the results as markdown tables to this file")
+    p.add_argument("--from-json", help="do not measure: render the results of an earlier --json run")
     args = p.parse_args(argv)
+    if args.from_json:
+        results = json.loads(Path(args.from_json).read_text())
+        print(render(results))
+        if args.markdown:
+            Path(args.markdown).write_text(markdown(results) + "\n")
+        return 0
 
     specs = payload_specs()
     transports = [t for t in args.transports.split(",") if t]
@@ -665,7 +731,7 @@ def main(argv: list[str] | None = None) -> int:
     run_id = f"bench{os.getpid()}"
     results = {
         "machine": f"{platform.machine()} {os.cpu_count()} cpus, Python {platform.python_version()}, "
-        f"numpy {np.__version__}",
+        f"numpy {np.__version__}, load average {os.getloadavg()[0]:.1f} at start",
         "command": " ".join(["avsn-bench-latency", *(argv if argv is not None else sys.argv[1:])]),
         "pairs": [],
         "skipped": {},
@@ -686,15 +752,20 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 from tqdm import tqdm
 
-                todo_iter = tqdm(todo, desc="transport runs", file=sys.stderr)
+                todo_iter = tqdm(todo * args.rounds, desc="transport runs", file=sys.stderr)
             except ImportError:
-                todo_iter = todo
-            for t, size, sched, wait in todo_iter:
+                todo_iter = todo * args.rounds
+            # rounds interleave the transports, so that every one of them sees the same mix of
+            # machine conditions (this box is shared); samples of all rounds are pooled
+            done: dict[tuple, list[dict]] = {key: [] for key in todo}
+            for key in todo_iter:
+                t, size, sched, wait = key
                 spec = specs[size]
                 large = spec.payload_bytes >= MiB
                 n = max(20, (args.n_large if large else args.n) // scale)
                 rate = args.rate_large if large else args.rate
-                results["pairs"].append(run_pair(t, size, spec, n, sched, rate, wait, run_id))
+                done[key].append(run_pair(t, size, spec, n, sched, rate, wait, run_id))
+            results["pairs"] = [_merge(v) for v in done.values()]
         if "copy" in sections:
             results["copy"] = copy_cost(max(20, 300 // scale), run_id)
         if "detect" in sections:
@@ -706,6 +777,8 @@ def main(argv: list[str] | None = None) -> int:
             unlink_segment(name)
     results["targets"] = targets(results)
     print(render(results))
+    if args.markdown:
+        Path(args.markdown).write_text(markdown(results) + "\n")
     if args.json:
         text = json.dumps(results, indent=1)
         if args.json == "-":

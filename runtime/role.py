@@ -11,6 +11,8 @@ their ``max_age_ms``. ``lockstep``: a triggered role waits for the trigger's nex
 for every other input to carry the same ``frame_id``; the clock owner (``clock_owner = True``, a
 source with an ``answer`` block) emits frame k+1 only after ``answer`` carries frame_id k, so the
 whole pipeline advances one frame at a time, as fast as it can compute (no wall-clock freshness).
+Inputs in ``latest_inputs`` (feedback from downstream, e.g. fusion reading ``r1_action``) are
+read as the latest value and never waited for.
 
 The loop writes the role's status block (state, pid, heartbeat, counters, loop rate, step time
 p50/p99) at least every ``heartbeat_s``, stops when the control block asks (run-wide or this
@@ -81,6 +83,9 @@ class Role:
         self.required: set[str] = set()
         self.outputs: list[str] = []
         self.trigger: str | None = None
+        # inputs fed back from downstream (fusion reading r1_action for the next window): read as
+        # the latest value, never waited for in lockstep (waiting would deadlock the loop)
+        self.latest_inputs: set[str] = set()
         self.clock_owner = False
         self.answer: str | None = None  # lockstep: the block whose frame_id answers our frame
         self.frame_id = 0
@@ -247,7 +252,9 @@ class RoleLoop:
         for name, reader in self.role.readers.items():
             if name not in self.role.inputs:
                 continue
-            if lockstep_frame is None:
+            if name in self.role.latest_inputs:
+                out[name] = reader.read() if lockstep_frame is not None else reader.read_fresh()
+            elif lockstep_frame is None:
                 out[name] = reader.read_fresh()
             else:
                 out[name] = self._poll(lambda r=reader: _snapshot_of_frame(r, lockstep_frame))

@@ -176,7 +176,7 @@ class Supervisor:
                 raise UsageError(str(e)) from e
             except TypeError as e:
                 raise UsageError(f"role '{r.name}': bad params: {e}") from e
-            for key in ("input", "output", "answer"):
+            for key in ("input", "output", "answer", "feedback"):
                 block = getattr(self.role_params[r.name], key, None)
                 if isinstance(block, str) and block not in self.layout.blocks:
                     raise UsageError(f"role '{r.name}': params.{key} names unknown block '{block}'")

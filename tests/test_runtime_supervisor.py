@@ -341,7 +341,15 @@ def test_except_role_runs_in_the_foreground_with_avsn_proc(runs, tmp_path):
 
 def test_lockstep_every_frame_passes_every_stage_once(runs, tmp_path):
     n = 150
-    r = runs(write_config(tmp_path, clock="lockstep", limit=n))
+    path = write_config(tmp_path, clock="lockstep", limit=n)
+    # relay_1 also reads the sink's answer as feedback (as fusion reads r1_action): waiting for it
+    # to carry the current frame would deadlock, so this also checks latest_inputs
+    text = path.read_text().replace(
+        "output: bench_relay_1}", "output: bench_relay_1, feedback: bench_answer}"
+    )
+    assert "feedback" in text
+    path.write_text(text)
+    r = runs(path)
     r.wait_manifest()
     r.wait_for(lambda: r.answers() and r.block("bench_answer").read().frame_id == n - 1, what="all frames")
     time.sleep(0.2)  # the source must now be idle at the tick limit
