@@ -143,6 +143,7 @@ class Supervisor:
         self._stop_reason: str | None = None
         self._failure: str | None = None
         self._last_control_write = 0.0
+        self._manifest_written = False
 
     # ------------------------------------------------------------------ prepare
     def prepare(self) -> None:
@@ -224,6 +225,7 @@ class Supervisor:
             "python": sys.executable,
         }
         mf.write_manifest(self.run_id, manifest)  # before the segments: a sweep never takes a starting run
+        self._manifest_written = True
         try:
             for name, spec in self.layout.blocks.items():
                 self.blocks[name] = Block.create(spec, self.run_id)
@@ -306,6 +308,7 @@ class Supervisor:
         """Start, supervise until duration / signal / failure, shut down. Returns the exit code."""
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         view = None
+        usage_error = None
         try:
             self.start()
             view = StatusView(
@@ -328,6 +331,8 @@ class Supervisor:
                 time.sleep(POLL_S)
             if view is not None:
                 self._show(view, time.monotonic() - t0)
+        except UsageError as e:  # found only at start (e.g. the run id's segments are in use)
+            usage_error = str(e)
         except Exception as e:
             self._failure = self._failure or f"supervisor error: {e!r}"
             log.exception("supervisor error")
@@ -337,6 +342,9 @@ class Supervisor:
             self.shutdown()
             for s, h in old.items():
                 signal.signal(s, h)
+        if usage_error:
+            print(f"avsn-supervisor: error: {usage_error}", file=sys.stderr)
+            return 2
         if self._failure:
             print(f"avsn-supervisor: run {self.run_id} stopped: {self._failure}", file=sys.stderr)
             return 1
@@ -426,7 +434,8 @@ class Supervisor:
             for c in reversed(self.children):
                 self._stop_child(c)
         self._unlink_all()
-        mf.remove_manifest(self.run_id)
+        if self._manifest_written:
+            mf.remove_manifest(self.run_id)
 
     def _stop_child(self, c: Child) -> None:
         if c.proc is None or c.proc.poll() is not None:
@@ -466,8 +475,6 @@ class Supervisor:
             b.close()
             b.unlink()
         self.blocks = {}
-        for name in list_segments(self.run_id):  # anything created under our id by someone else
-            unlink_segment(name)
 
 
 def _tail(path: Path, n: int = 15) -> str:

@@ -241,6 +241,20 @@ def test_status_and_stop_commands(runs, tmp_path):
     ):
         assert word in res.stdout
     assert "running" in res.stdout or "waiting" in res.stdout
+    # a second start with the same run id is refused and does not disturb the live run
+    res = cli(
+        "supervisor",
+        "start",
+        "--config",
+        str(write_config(tmp_path)),
+        "--run-id",
+        r.run_id,
+        "--duration",
+        "1",
+    )
+    assert res.returncode == 2 and "in use" in res.stderr, res.stderr
+    count = r.answers()
+    r.wait_for(lambda: r.answers() > count + 5, what="traffic after the refused start")
     res = cli("supervisor", "stop", "--run-id", r.run_id)
     assert res.returncode == 0, res.stderr
     assert r.proc.wait(timeout=30) == 0
