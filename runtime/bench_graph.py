@@ -133,6 +133,10 @@ class Sink(Role):
             frame_id=s.frame_id,
         )
 
+    def on_unusable_inputs(self, inputs, missing):
+        # like rl's safety stop: publish "no meaningful answer" rather than nothing
+        self.write(self.params.answer, None, valid=False, frame_id=max(self.last, 0))
+
     def teardown(self):
         if self.latencies_ms:
             p50, p99 = np.percentile(self.latencies_ms, [50, 99])

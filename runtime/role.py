@@ -4,7 +4,9 @@ ARCHITECTURE.md "Processes and the supervisor" and "Clocks". A role declares the
 (``inputs``, with the ``required`` ones), the blocks it writes (``outputs``) and how it is driven:
 
 * rate-driven (``trigger is None``): a source, stepped at ``rate_hz`` on an absolute schedule;
-* triggered (``trigger = "<input block>"``): stepped once per new item of that input.
+* triggered (``trigger = "<input block>"``): stepped once per new item of that input, and, in
+  realtime, also when none came for the trigger's ``max_age_ms`` (the step then finds the input
+  stale and ``on_unusable_inputs`` runs: this is how rl stops the robot when perception stalls).
 
 Clocks. ``realtime``: every role at its own pace, latest-value semantics, inputs checked against
 their ``max_age_ms``. ``lockstep``: a triggered role waits for the trigger's next frame and then
@@ -229,10 +231,12 @@ class RoleLoop:
             self.beat()
             time.sleep(min(left, 0.02))
 
-    def _poll(self, done, poll_s: float = 200e-6):
-        """Wait until ``done()`` returns something truthy; beat and watch for stop meanwhile."""
+    def _poll(self, done, poll_s: float = 200e-6, timeout_s: float | None = None):
+        """Wait until ``done()`` returns something truthy (returned) or ``timeout_s`` passes (None);
+        beat and watch for stop meanwhile."""
         prev_state = self.state
         waited = False
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
             result = done()
             if result:
@@ -241,6 +245,9 @@ class RoleLoop:
                 return result
             if self.stop_requested():
                 raise StopRequested
+            if deadline is not None and time.monotonic() > deadline:
+                self.state = prev_state
+                return None
             if not waited:
                 waited, self.state = True, WAITING
             self.beat()
@@ -327,6 +334,7 @@ class RoleLoop:
         next_t = time.monotonic()
         last_trigger_frame = -1
         last_count = 0
+        trigger_age_s = self.ctx.layout.blocks[role.trigger].max_age_ms * 1e-3 if role.trigger else None
         while not self.stop_requested():
             if role.trigger is None:
                 if lockstep and role.clock_owner:
@@ -362,7 +370,9 @@ class RoleLoop:
                     inputs = self._read_inputs(frame)
                     last_trigger_frame = frame
                 else:
-                    self._poll(lambda t=trig, c=last_count: t.publish_count > c)
+                    # no new item within the trigger's max_age: step anyway, with the stale input
+                    # missing, so that on_unusable_inputs runs (rl commands zero velocity)
+                    self._poll(lambda t=trig, c=last_count: t.publish_count > c, timeout_s=trigger_age_s)
                     last_count = trig.publish_count
                     inputs = self._read_inputs(None)
                 self._run_step(inputs)

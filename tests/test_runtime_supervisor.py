@@ -374,3 +374,18 @@ def test_lockstep_every_frame_passes_every_stage_once(runs, tmp_path):
     assert r.block("bench_frame").publish_count == n  # the clock owner emitted exactly n frames
     assert r.block("bench_relay_1").publish_count == n
     np.testing.assert_equal(r.block("bench_frame").read().frame_id, n - 1)
+
+
+def test_a_stalled_input_reaches_on_unusable_inputs(runs, tmp_path):
+    # the source is never started: relay_1 and sink see no input for max_age_ms and run
+    # on_unusable_inputs instead of step; the sink answers "invalid" (rl's safety stop)
+    r = runs(write_config(tmp_path), "--except", "source")
+    r.wait_manifest()
+    r.wait_for(lambda: r.answers() > 0, what="an answer without input")
+    snap = r.block("bench_answer").read()
+    assert not snap.valid
+    status = r.wait_for(
+        lambda: (s := r.block("status_sink").read()) is not None and int(s.data["stale_inputs"]) >= 2 and s,
+        what="stale input counts",
+    )
+    assert int(status.data["steps"]) >= 2
