@@ -38,6 +38,7 @@ import json
 import multiprocessing as mp
 import os
 import platform
+import shutil
 import struct
 import subprocess
 import sys
@@ -445,7 +446,8 @@ def detection(trials: int, heartbeat_s: float) -> dict:
     cfg.write_text(DETECT_GRAPH.replace("HB", str(heartbeat_s)))
     run_id = f"detect{os.getpid()}"
     env = dict(os.environ, AVSN_RUN_DIR=str(tmp / "runs"))
-    os.environ["AVSN_RUN_DIR"] = env["AVSN_RUN_DIR"]
+    old_run_dir = os.environ.get("AVSN_RUN_DIR")
+    os.environ["AVSN_RUN_DIR"] = env["AVSN_RUN_DIR"]  # read_manifest below looks there
     cmd = [sys.executable, "-m", "avsn.runtime.cli", "supervisor", "start", "--config", str(cfg)]
     sup = subprocess.Popen(
         [*cmd, "--run-id", run_id, "--no-live"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
@@ -496,6 +498,11 @@ def detection(trials: int, heartbeat_s: float) -> dict:
             sup.kill()
         for name in list_segments(run_id):
             unlink_segment(name)
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old_run_dir is None:
+            os.environ.pop("AVSN_RUN_DIR", None)
+        else:
+            os.environ["AVSN_RUN_DIR"] = old_run_dir
     for kind in ("dead", "hung"):
         v = result[f"{kind}_ms"]
         result[f"{kind}_max_ms"] = max(v) if v else None
