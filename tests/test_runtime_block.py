@@ -118,6 +118,13 @@ def test_attach_refuses_missing_and_mismatched(run_id):
             Block.attach(other, run_id)
         msg = str(info.value)
         assert "hash mismatch" in msg and spec.layout_hash.hex() in msg and other.layout_hash.hex() in msg
+        w._hdr[1] = 99  # a segment written by another layout version
+        with pytest.raises(BlockMismatch, match="version mismatch: segment has 99"):
+            Block.attach(spec, run_id)
+        w._hdr[1] = spec.version
+        w._hdr[0] = 0  # not a block at all (or a half-made header)
+        with pytest.raises(BlockMismatch, match="magic mismatch"):
+            Block.attach(spec, run_id)
         w.unlink()
 
 
