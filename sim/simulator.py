@@ -1,0 +1,308 @@
+"""The sensor-level simulator API (paper sections 3.3.1, 3.3.2, 4): reset(seed) and step(v, w).
+
+One :class:`Simulator` owns one pybullet ``p.DIRECT`` client with one world.
+``step`` advances the rover and the pedestrians by one control period, renders
+the requested sensors and returns everything at once: the sensor frame, the
+proprioception the policy may read, every reward term, the ground truth (for
+evaluation only) and the episode events. No torch, no runtime.
+
+Task: PointNav goals sampled in the free, connected part of the goal area; a
+goal within 0.3 m pays R_goal and a new goal is drawn from where the robot
+stands; a goal not reached within 207 s respawns robot and pedestrians at
+random starts; training episodes are truncated after 6000 steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pybullet as p
+from avsn.sim import geometry2d as g2
+from avsn.sim.config import SimConfig, WorldConfig
+from avsn.sim.layout import Layout, generate_layout, load_world, sample_free
+from avsn.sim.pedestrians import Pedestrians
+from avsn.sim.reward import RewardTerms, compute_reward
+from avsn.sim.rover import Rover, wrap_angle
+from avsn.sim.scene import Scene
+from avsn.sim.sensors import Cameras, Image, lidar_scan
+
+MAX_PEDESTRIANS = 3
+
+
+@dataclasses.dataclass
+class SensorFrame:
+    windows: dict[int, Image]  # fast-path pinhole windows that were asked for (index -> image)
+    fisheye: Image | None  # the full 640 x 640 fisheye when asked for
+    lidar_m: np.ndarray  # float32 [306]
+
+
+@dataclasses.dataclass
+class Proprio:
+    imu: np.ndarray  # float32 [3]: roll, pitch, yaw (rad)
+    velocities: np.ndarray  # float32 [2]: wheel odometry linear m/s, angular rad/s
+    target: np.ndarray  # float32 [2]: goal distance m, relative azimuth rad (left positive)
+
+
+@dataclasses.dataclass
+class GroundTruth:
+    """For evaluation and logging only; no policy reads it."""
+
+    time_s: float
+    step: int  # within the episode
+    episode: int
+    goals_reached: int
+    robot_pose: np.ndarray  # float64 [6]: x, y, z, roll, pitch, yaw
+    goal_xy: np.ndarray  # float64 [2]
+    ped_xy: np.ndarray  # float64 [N,2]
+    ped_vel: np.ndarray  # float64 [N,2]
+    ped_dist_m: np.ndarray  # float64 [N]: rover footprint to pedestrian body, surface to surface
+    ped_contact: np.ndarray  # bool [N]: touching the rover
+    blocked: bool  # the rover pushed against an obstacle this step
+
+    @property
+    def contact_count(self) -> int:
+        return int(self.ped_contact.sum()) + int(self.blocked)
+
+
+@dataclasses.dataclass
+class StepResult:
+    frame: SensorFrame
+    proprio: Proprio
+    reward: RewardTerms
+    truth: GroundTruth
+    goal_reached: bool = False
+    timed_out: bool = False  # goal timeout: robot and pedestrians were respawned
+    truncated: bool = False  # training episode length reached
+
+
+class Simulator:
+    """One world. ``world`` is a built-in name, a YAML path or a :class:`WorldConfig`.
+
+    ``world_seed`` fixes the generated layout; when None the layout follows the
+    seed given to :meth:`reset` (same seed, same world, bit for bit).
+    """
+
+    def __init__(
+        self,
+        world: str | WorldConfig = "inspection",
+        config: SimConfig | None = None,
+        world_seed: int | None = None,
+        windows: Sequence[int] = (2,),
+        fisheye: bool = False,
+    ):
+        self.world_cfg = world if isinstance(world, WorldConfig) else load_world(world)
+        self.cfg = config or SimConfig()
+        self.world_seed = world_seed
+        self.default_windows = tuple(windows)
+        self.default_fisheye = fisheye
+        self.client = p.connect(p.DIRECT)
+        if self.cfg.camera.renderer == "egl":
+            self._load_egl()
+        self.layout: Layout | None = None
+        self._episode = -1
+
+    def _load_egl(self) -> None:
+        import pkgutil
+
+        loader = pkgutil.get_loader("eglRenderer")
+        if loader is None:
+            raise RuntimeError("camera.renderer=egl: pybullet's eglRenderer plugin is not installed")
+        plugin = p.loadPlugin(loader.get_filename(), "_eglRendererPlugin", physicsClientId=self.client)
+        if plugin < 0:
+            raise RuntimeError("camera.renderer=egl: loading the eglRenderer plugin failed (no EGL device?)")
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ------------------------------------------------------------ building
+    def _build(self, layout_seed: int) -> None:
+        if self.layout is not None and self.layout.seed == layout_seed:
+            return
+        p.resetSimulation(physicsClientId=self.client)
+        self.layout = generate_layout(self.world_cfg, layout_seed)
+        n_ped = self.world_cfg.active_pedestrians
+        self.scene = Scene(self.client, self.layout, self.cfg.rover, n_ped, layout_seed)
+        self.cameras = Cameras(self.client, self.cfg.camera, self.scene.person_lut, self.world_cfg.sky_color)
+        self.rover = Rover(self.cfg.rover, self.layout.terrain, self.layout.circles, self.layout.rects)
+        self.peds = Pedestrians(
+            self.world_cfg.pedestrians, self.layout.routes[:n_ped], self.layout.circles, self.layout.rects
+        )
+        self._ped_yaw = np.zeros(n_ped)
+
+    # ------------------------------------------------------------ episodes
+    def reset(self, seed: int = 0) -> StepResult:
+        """Start a new episode; builds the world for ``seed`` unless a world_seed was fixed."""
+        self._build(self.world_seed if self.world_seed is not None else seed)
+        self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xE915]))
+        self._episode += 1
+        self.goals_reached = 0
+        self.time_s = 0.0
+        self._spawn()
+        return self._observe(self._zero_reward(), self.default_windows, self.default_fisheye)
+
+    def _spawn(self) -> None:
+        self.peds.reset(self.rng)
+        for _ in range(500):
+            xy = sample_free(self.layout, self.rng)[0]
+            yaw = float(self.rng.uniform(-math.pi, math.pi))
+            far_from_people = self.peds.count == 0 or np.linalg.norm(self.peds.pos - xy, axis=1).min() > 2.0
+            if far_from_people and not self.rover.collides(xy[0], xy[1], yaw):
+                break
+        self.rover.place(float(xy[0]), float(xy[1]), yaw)
+        self.step_in_episode = 0
+        self._new_goal()
+        self._sync_scene()
+
+    def _new_goal(self) -> None:
+        s = self.rover.state
+        cfg = self.cfg.episode
+        for _ in range(1000):
+            goal = sample_free(self.layout, self.rng)[0]
+            far = math.hypot(goal[0] - s.x, goal[1] - s.y) >= cfg.goal_min_distance_m
+            d, _ = g2.point_distances(goal[None], self.layout.circles, self.layout.rects)
+            if far and (d.size == 0 or d.min() >= cfg.goal_clearance_m):
+                break
+        self.goal_xy = goal
+        self.goal_started_s = self.time_s
+        self.goal_dist = self._goal_geometry()[0]
+
+    def _goal_geometry(self) -> tuple[float, float]:
+        s = self.rover.state
+        dx, dy = self.goal_xy[0] - s.x, self.goal_xy[1] - s.y
+        return math.hypot(dx, dy), wrap_angle(math.atan2(dy, dx) - s.yaw)
+
+    # ------------------------------------------------------------ stepping
+    def step(
+        self,
+        linear_mps: float,
+        angular_radps: float,
+        panned: bool = False,
+        windows: Sequence[int] | None = None,
+        fisheye: bool | None = None,
+    ) -> StepResult:
+        """One control period under (linear, angular); ``panned`` = a non-zero pan was chosen."""
+        ep = self.cfg.episode
+        period = 1.0 / ep.control_hz
+        n_ped = max(1, round(ep.pedestrian_hz / ep.control_hz))
+        robot_xy = np.array([self.rover.state.x, self.rover.state.y])
+        for _ in range(n_ped):
+            self.peds.step(period / n_ped, robot_xy)
+        self.rover.step(float(linear_mps), float(angular_radps), period, ep.physics_hz)
+        self.time_s += period
+        self.step_in_episode += 1
+
+        prev = self.goal_dist
+        dist, heading = self._goal_geometry()
+        reached = dist <= self.cfg.reward.goal_radius_m
+        s = self.rover.state
+        ped_d = self._pedestrian_distances()
+        reward = compute_reward(
+            prev, dist, heading, s.linear, s.angular, ped_d, panned, reached, self.cfg.reward
+        )
+        self.goal_dist = dist
+        timed_out = False
+        if reached:
+            self.goals_reached += 1
+            self._new_goal()
+        elif ep.goal_timeout_s is not None and self.time_s - self.goal_started_s >= ep.goal_timeout_s - 1e-9:
+            timed_out = True
+            self._episode += 1
+            self._spawn()
+        truncated = ep.mode == "train" and ep.max_steps is not None and self.step_in_episode >= ep.max_steps
+        self._sync_scene()
+        out = self._observe(
+            reward,
+            self.default_windows if windows is None else windows,
+            self.default_fisheye if fisheye is None else fisheye,
+        )
+        out.goal_reached, out.timed_out, out.truncated = reached, timed_out, truncated
+        return out
+
+    def _pedestrian_distances(self) -> np.ndarray:
+        if self.peds.count == 0:
+            return np.zeros(0)
+        circles = np.concatenate(
+            [self.peds.pos, np.full((self.peds.count, 1), self.world_cfg.pedestrians.radius_m)], 1
+        )
+        return g2.rect_circle_distance(self.rover.state.footprint(self.cfg.rover), circles)
+
+    def _sync_scene(self) -> None:
+        s = self.rover.state
+        self.scene.set_rover_pose(s.x, s.y, s.z, s.roll, s.pitch, s.yaw)
+        if self.peds.count:
+            speed = np.linalg.norm(self.peds.vel, axis=1)
+            moving = speed > 0.05
+            self._ped_yaw[moving] = np.arctan2(self.peds.vel[moving, 1], self.peds.vel[moving, 0])
+            z = self.layout.terrain.height_at(self.peds.pos[:, 0], self.peds.pos[:, 1])
+            self.scene.set_pedestrian_poses(self.peds.pos, z, self._ped_yaw)
+        p.performCollisionDetection(physicsClientId=self.client)  # refresh bounding boxes for the rays
+
+    def rover_rotation(self) -> np.ndarray:
+        s = self.rover.state
+        quat = p.getQuaternionFromEuler([s.roll, s.pitch, s.yaw])
+        return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Camera eye [3] and body rotation [3,3] in the world frame."""
+        s, c = self.rover.state, self.cfg.rover
+        rot = self.rover_rotation()
+        eye = np.array([s.x, s.y, s.z]) + rot @ np.array([c.camera_forward_m, 0.0, c.camera_height_m])
+        return eye, rot
+
+    def render_windows(self, indices: Sequence[int]) -> dict[int, Image]:
+        eye, rot = self.camera_pose()
+        return {int(k): self.cameras.render_window(eye, rot, int(k)) for k in dict.fromkeys(indices)}
+
+    def render_fisheye(self) -> Image:
+        eye, rot = self.camera_pose()
+        return self.cameras.render_fisheye(eye, rot)
+
+    def scan_lidar(self) -> np.ndarray:
+        s = self.rover.state
+        rot = self.rover_rotation()
+        origin = np.array([s.x, s.y, s.z]) + rot @ np.array([0.0, 0.0, self.cfg.rover.lidar_height_m])
+        return lidar_scan(self.client, origin, rot, self.cfg.lidar)
+
+    def _observe(self, reward: RewardTerms, windows, fisheye: bool) -> StepResult:
+        s = self.rover.state
+        frame = SensorFrame(
+            windows=self.render_windows(windows) if windows else {},
+            fisheye=self.render_fisheye() if fisheye else None,
+            lidar_m=self.scan_lidar(),
+        )
+        dist, heading = self._goal_geometry()
+        proprio = Proprio(
+            imu=np.array([s.roll, s.pitch, s.yaw], np.float32),
+            velocities=np.array([s.linear, s.angular], np.float32),
+            target=np.array([dist, heading], np.float32),
+        )
+        ped_d = self._pedestrian_distances()
+        truth = GroundTruth(
+            time_s=self.time_s,
+            step=self.step_in_episode,
+            episode=self._episode,
+            goals_reached=self.goals_reached,
+            robot_pose=np.array([s.x, s.y, s.z, s.roll, s.pitch, s.yaw]),
+            goal_xy=np.array(self.goal_xy, dtype=np.float64),
+            ped_xy=self.peds.pos.copy(),
+            ped_vel=self.peds.vel.copy(),
+            ped_dist_m=ped_d,
+            ped_contact=ped_d <= 0.0,
+            blocked=s.blocked,
+        )
+        return StepResult(frame, proprio, reward, truth)
+
+    @staticmethod
+    def _zero_reward() -> RewardTerms:
+        return RewardTerms(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
