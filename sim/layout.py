@@ -270,8 +270,12 @@ def _free_grid(cfg: WorldConfig, circles, rects, clearance: float):
     ys = np.arange(-gy / 2 + FREE_GRID_RES_M / 2, gy / 2, FREE_GRID_RES_M)
     px, py = np.meshgrid(xs, ys)
     pts = np.stack([px.ravel(), py.ravel()], 1)
-    d, _ = g2.point_distances(pts, circles, rects)
-    free = (d.min(axis=1) >= clearance).reshape(px.shape) if d.size else np.ones(px.shape, bool)
+    nearest = np.full(len(pts), np.inf)
+    for lo in range(0, len(pts), 2048):  # in chunks: [points, footprints] arrays stay small
+        d, _ = g2.point_distances(pts[lo : lo + 2048], circles, rects)
+        if d.size:
+            nearest[lo : lo + 2048] = d.min(axis=1)
+    free = (nearest >= clearance).reshape(px.shape)
     labels, n = ndimage.label(free)
     if n == 0:
         raise WorldGenerationError(f"world {cfg.name!r}: the goal area has no free space")

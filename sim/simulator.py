@@ -182,6 +182,33 @@ class Simulator:
         dx, dy = self.goal_xy[0] - s.x, self.goal_xy[1] - s.y
         return math.hypot(dx, dy), wrap_angle(math.atan2(dy, dx) - s.yaw)
 
+    def place_robot(self, x: float, y: float, yaw: float) -> None:
+        """Put the rover at (x, y, yaw) on the terrain, at rest (tests, tools, scripted scenarios)."""
+        self.rover.place(float(x), float(y), float(yaw))
+        self.goal_dist = self._goal_geometry()[0]
+        self._sync_scene()
+
+    def place_pedestrians(self, xy: np.ndarray, vel: np.ndarray | None = None) -> None:
+        """Set the active pedestrians' positions [N,2] (and velocities)."""
+        self.peds.pos[:] = np.asarray(xy, dtype=np.float64).reshape(self.peds.count, 2)
+        self.peds.vel[:] = (
+            0.0 if vel is None else np.asarray(vel, dtype=np.float64).reshape(self.peds.count, 2)
+        )
+        self._sync_scene()
+
+    def set_goal(self, xy) -> None:
+        self.goal_xy = np.asarray(xy, dtype=np.float64)
+        self.goal_started_s = self.time_s
+        self.goal_dist = self._goal_geometry()[0]
+
+    def observe(self, windows: Sequence[int] | None = None, fisheye: bool | None = None) -> StepResult:
+        """Sensors and ground truth of the current state, without advancing time (zero reward)."""
+        return self._observe(
+            self._zero_reward(),
+            self.default_windows if windows is None else windows,
+            self.default_fisheye if fisheye is None else fisheye,
+        )
+
     # ------------------------------------------------------------ stepping
     def step(
         self,
