@@ -29,7 +29,7 @@ def _view(args) -> int:
 def _bench(args) -> int:
     from avsn.sim.bench import run_bench
 
-    run_bench(args.world, args.steps, args.frames, args.renderer, args.seed)
+    run_bench(args.world, args.steps, args.frames, args.renderer, args.seed, args.window_px, args.face_scales)
     return 0
 
 
@@ -63,11 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     v.set_defaults(func=_view)
     b = sub.add_parser("bench", help="steps/s of the sensor-level fast path, fisheye fps, peak RSS")
-    b.add_argument("--world", default="inspection")
-    b.add_argument("--steps", type=int, default=500)
-    b.add_argument("--frames", type=int, default=40)
-    b.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
-    b.add_argument("--seed", type=int, default=0)
+    from avsn.sim.bench import add_arguments
+
+    add_arguments(b)
     b.set_defaults(func=_bench)
     sub.add_parser("list", help="the built-in worlds").set_defaults(func=_list)
     args = parser.parse_args(argv)

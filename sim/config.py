@@ -165,7 +165,20 @@ class CameraConfig:
     renderer: Literal["tiny", "egl"] = "tiny"
     near_m: float = 0.05
     far_m: float = 40.0
-    fisheye_face_scale: float = 1.0  # cube-face focal relative to the fisheye's center focal
+    # Cube-face focal lengths relative to the fisheye's own (229.18 px/rad). The
+    # front face covers theta < 45 deg, where the windows are; a pinhole face
+    # samples its edges 2x denser than its center, so the side faces (the
+    # periphery) can be coarser. TinyRenderer's cost is per pixel: these two
+    # numbers set the fisheye's frame rate (docs/sim.md has the figures).
+    fisheye_front_scale: float = 0.75
+    fisheye_side_scale: float = 0.5
+
+    def __post_init__(self):
+        _check(0 < self.near_m < self.far_m, "camera: need 0 < near_m < far_m")
+        _check(
+            0.1 <= self.fisheye_front_scale <= 2 and 0.1 <= self.fisheye_side_scale <= 2,
+            "camera: fisheye face scales must be within 0.1..2",
+        )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -63,6 +63,20 @@ def rect_circle_distance(rect: np.ndarray, circles: np.ndarray) -> np.ndarray:
     return d[:, 0] - circles[:, 2]
 
 
+def bounding_radii(circles: np.ndarray, rects: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radius of the disc around each footprint's center that contains it (for cheap pre-filtering)."""
+    return circles[:, 2].copy(), np.hypot(rects[:, 2], rects[:, 3])
+
+
+def near(xy: np.ndarray, reach: float, circles, rects, radii) -> tuple[np.ndarray, np.ndarray]:
+    """The footprints that come within ``reach`` of any point in ``xy`` [N,2] (bounding-disc test)."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    rc, rr = radii
+    keep_c = (np.linalg.norm(circles[None, :, :2] - xy[:, None], axis=-1) < (rc + reach)[None]).any(0)
+    keep_r = (np.linalg.norm(rects[None, :, :2] - xy[:, None], axis=-1) < (rr + reach)[None]).any(0)
+    return circles[keep_c], rects[keep_r]
+
+
 def _corners(rects: np.ndarray) -> np.ndarray:
     """[M,4,2] corners of rectangles."""
     signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=np.float64)

@@ -20,6 +20,8 @@ OBS_A, OBS_B = 6.0, 0.18  # obstacle repulsion
 ROBOT_A, ROBOT_B = 4.0, 0.4
 WAYPOINT_REACHED_M = 0.5
 MAX_SPEED_FACTOR = 1.3
+OBSTACLE_REACH_M = 2.0  # obstacle forces beyond this are below 1e-3 m/s^2
+REFRESH_M = 0.5  # the set of nearby obstacles is refreshed after this much walking
 
 
 class Pedestrians:
@@ -27,6 +29,9 @@ class Pedestrians:
         self.cfg = cfg
         self.routes = [np.asarray(r, dtype=np.float64) for r in routes]
         self.circles, self.rects = circles, rects
+        self.radii = g2.bounding_radii(circles, rects)
+        self._near = (circles, rects)
+        self._near_at = None
         n = len(self.routes)
         self.pos = np.zeros((n, 2))
         self.vel = np.zeros((n, 2))
@@ -46,6 +51,14 @@ class Pedestrians:
             self.target[i] = (k + 1) % len(route)
         self.speed = rng.uniform(*self.cfg.speed_mps, size=self.count)
         self.vel[:] = 0.0
+        self._near_at = None
+
+    def _nearby_obstacles(self):
+        if self._near_at is None or np.abs(self.pos - self._near_at).max() > REFRESH_M:
+            reach = OBSTACLE_REACH_M + REFRESH_M
+            self._near = g2.near(self.pos, reach, self.circles, self.rects, self.radii)
+            self._near_at = self.pos.copy()
+        return self._near
 
     def step(self, dt: float, robot_xy: np.ndarray | None = None, robot_radius_m: float = 0.32) -> None:
         if self.count == 0:
@@ -72,7 +85,8 @@ class Pedestrians:
             push[..., None] * delta / np.where(np.isfinite(d), np.maximum(d, 1e-9), 1.0)[..., None]
         ).sum(1)
         # obstacles
-        od, on = g2.point_distances(self.pos, self.circles, self.rects)
+        circles, rects = self._nearby_obstacles()
+        od, on = g2.point_distances(self.pos, circles, rects)
         if od.size:
             force += ((OBS_A * np.exp((r - od) / OBS_B))[..., None] * on).sum(1)
         if self.cfg.react_to_robot and robot_xy is not None:
@@ -93,8 +107,11 @@ class Pedestrians:
     def _project_out(self) -> None:
         """Push any body that overlaps an obstacle back onto its surface (no tunnelling)."""
         r = self.cfg.radius_m
+        circles, rects = self._nearby_obstacles()
+        if not (len(circles) or len(rects)):
+            return
         for _ in range(3):
-            od, on = g2.point_distances(self.pos, self.circles, self.rects)
+            od, on = g2.point_distances(self.pos, circles, rects)
             if not od.size:
                 return
             pen = np.minimum(od - r, 0.0)

@@ -53,11 +53,15 @@ class Rover:
         self.terrain = terrain
         self.circles = circles
         self.rects = rects
+        self.radii = g2.bounding_radii(circles, rects)
+        self.reach_m = math.hypot(cfg.length_m, cfg.width_m) / 2
         self.state = RoverState()
+        self._near = (circles, rects)
 
-    def collides(self, x: float, y: float, yaw: float) -> bool:
+    def collides(self, x: float, y: float, yaw: float, candidates=None) -> bool:
         fp = np.array([x, y, self.cfg.length_m / 2, self.cfg.width_m / 2, yaw])
-        return g2.rect_hits(fp, self.circles, self.rects)
+        circles, rects = candidates if candidates is not None else (self.circles, self.rects)
+        return g2.rect_hits(fp, circles, rects)
 
     def place(self, x: float, y: float, yaw: float) -> None:
         self.state = RoverState(x=x, y=y, yaw=wrap_angle(yaw))
@@ -86,6 +90,10 @@ class Rover:
         dt = duration_s / n
         x0, y0, yaw0 = s.x, s.y, s.yaw
         x, y, yaw = s.x, s.y, s.yaw
+        # only footprints within reach of this step's travel can be hit
+        travel = (abs(s.cmd_linear) + c.max_linear_accel_mps2 * duration_s) * duration_s + 0.05
+        near = g2.near([x0, y0], self.reach_m + travel, self.circles, self.rects, self.radii)
+        check = bool(len(near[0]) or len(near[1]))
         travelled = 0.0
         s.blocked = False
         for k in range(n):
@@ -98,17 +106,19 @@ class Rover:
             y += s.cmd_linear * math.sin(mid) * dt
             yaw += s.cmd_angular * dt
             travelled += (abs(s.cmd_linear) + abs(s.cmd_angular) * 0.32) * dt
-            if travelled >= CHECK_SPACING_M or k == n - 1:
+            if check and (travelled >= CHECK_SPACING_M or k == n - 1):
                 travelled = 0.0
-                if self.collides(x, y, yaw):
+                if self.collides(x, y, yaw, near):
                     s.blocked = True
-                    if not self.collides(s.x, s.y, yaw):  # turning in place is still possible
+                    if not self.collides(s.x, s.y, yaw, near):  # turning in place is still possible
                         x, y = s.x, s.y
                         s.yaw = yaw
                     else:
                         x, y, yaw = s.x, s.y, s.yaw
                     s.cmd_linear = 0.0
                     continue
+                s.x, s.y, s.yaw = x, y, yaw
+            elif not check:
                 s.x, s.y, s.yaw = x, y, yaw
         s.yaw = wrap_angle(s.yaw)
         # wheel odometry: what the body achieved over the step

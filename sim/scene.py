@@ -8,6 +8,7 @@ live in one process. Bodies are static (mass 0) and moved kinematically.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pybullet as p
@@ -107,10 +108,32 @@ def rover_parts(cfg: RoverConfig) -> list[Part]:
     return parts
 
 
+def _write_obj(path: Path, terrain) -> Path:
+    """The terrain mesh as a Wavefront OBJ with per-vertex normals."""
+    verts, tris = terrain.mesh()
+    gy, gx = np.gradient(terrain.heights_m, terrain.res_m)
+    normals = np.stack([-gx.ravel(), -gy.ravel(), np.ones(gx.size)], 1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    lines = [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in verts]
+    lines += [f"vn {x:.5f} {y:.5f} {z:.5f}" for x, y, z in normals]
+    lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in (tris.reshape(-1, 3) + 1)]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 class Scene:
     """pybullet bodies of one world, in client ``client``."""
 
-    def __init__(self, client: int, layout: Layout, rover_cfg: RoverConfig, n_pedestrians: int, seed: int):
+    def __init__(
+        self,
+        client: int,
+        layout: Layout,
+        rover_cfg: RoverConfig,
+        n_pedestrians: int,
+        seed: int,
+        mesh_file_dir: str | None = None,
+    ):
         self.client = client
         self.layout = layout
         c = client
@@ -122,13 +145,16 @@ class Scene:
             flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
             physicsClientId=c,
         )
-        vis = p.createVisualShape(
-            p.GEOM_MESH,
-            vertices=verts.tolist(),
-            indices=tris.tolist(),
-            rgbaColor=[*list(layout.config.terrain.color), 1.0],
-            physicsClientId=c,
-        )
+        rgba = [*list(layout.config.terrain.color), 1.0]
+        if mesh_file_dir is None:
+            vis = p.createVisualShape(
+                p.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(), rgbaColor=rgba, physicsClientId=c
+            )
+        else:  # the EGL plugin cannot draw in-memory meshes: hand it an OBJ file
+            path = _write_obj(
+                Path(mesh_file_dir) / f"terrain_{layout.config.name}_{seed}.obj", layout.terrain
+            )
+            vis = p.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=rgba, physicsClientId=c)
         self.terrain_id = p.createMultiBody(0, col, vis, physicsClientId=c)
         self.obstacle_ids = []
         for ob in layout.obstacles:

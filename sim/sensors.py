@@ -60,9 +60,10 @@ class Cameras:
         self.sky = np.array([int(255 * c) for c in sky_rgb], dtype=np.uint8)
         self.renderer = p.ER_TINY_RENDERER if cfg.renderer == "tiny" else p.ER_BULLET_HARDWARE_OPENGL
         self.window_proj = p.computeProjectionMatrixFOV(cm.WINDOW_FOV_DEG, 1.0, cfg.near_m, cfg.far_m)
-        # cube faces: focal chosen so the face pixel matches the fisheye's center resolution
-        half = max(1, round(cm.FISHEYE_F_PX * cfg.fisheye_face_scale))
-        self.face_f = float(half)
+        # cube-face focal lengths (px per tan unit), whole pixels so face sizes are exact
+        front = float(max(8, round(cm.FISHEYE_F_PX * cfg.fisheye_front_scale)))
+        side = float(max(8, round(cm.FISHEYE_F_PX * cfg.fisheye_side_scale)))
+        self.face_f = (front, side, side, side, side)
         self._fisheye_maps = None
 
     # ------------------------------------------------------------ core render
@@ -82,12 +83,17 @@ class Cameras:
         pid = self.person_lut[np.clip(seg, -1, len(self.person_lut) - 2) + 1]
         return Image(rgb, depth, pid)
 
-    def render_window(self, eye: np.ndarray, rot: np.ndarray, index: int) -> Image:
-        """Pinhole window ``index`` (0..4): 160 x 160, 40 deg, z-depth (fast path)."""
+    def render_window(
+        self, eye: np.ndarray, rot: np.ndarray, index: int, size_px: int = cm.WINDOW_SIZE_PX
+    ) -> Image:
+        """Pinhole window ``index`` (0..4), 40 deg, z-depth (fast path).
+
+        At the contract's 160 px it has exactly the LUT bank's intrinsics; a
+        smaller ``size_px`` (e.g. the agent's 96) keeps the field of view, so it
+        is that window downscaled (f = size/2 / tan 20 deg).
+        """
         yaw = cm.yaw_rotation(cm.window_yaw_rad(index))
-        return self._render(
-            eye, rot @ yaw @ _X, rot @ _Z, cm.WINDOW_SIZE_PX, cm.WINDOW_SIZE_PX, self.window_proj
-        )
+        return self._render(eye, rot @ yaw @ _X, rot @ _Z, size_px, size_px, self.window_proj)
 
     def render_pinhole(self, eye, rot, size_px: int, fov_deg: float, yaw_rad: float = 0.0) -> Image:
         proj = p.computeProjectionMatrixFOV(fov_deg, 1.0, self.cfg.near_m, self.cfg.far_m)
@@ -97,11 +103,10 @@ class Cameras:
     # ------------------------------------------------------------ fisheye
     def _build_fisheye_maps(self):
         """Atlas remap maps: every fisheye pixel -> (face, pixel) laid side by side in one atlas."""
-        f = self.face_f
         rays, inside = cm.fisheye_rays()
         comps = np.stack([rays @ face.axis for face in FACES], axis=-1)  # [H,W,5]
         face_idx = np.argmax(comps, axis=-1)
-        sizes = [_face_size(face, f) for face in FACES]
+        sizes = [_face_size(face, f) for face, f in zip(FACES, self.face_f, strict=True)]
         offsets = np.cumsum([0] + [w for w, _ in sizes])[:-1]
         atlas_h = max(h for _, h in sizes)
         map_x = np.zeros(face_idx.shape, np.float32)
@@ -116,6 +121,7 @@ class Cameras:
             t_u = (d @ face.up) / along
             l, _, _, t = face.tans
             w, h = sizes[k]
+            f = self.face_f[k]
             u = np.clip(f * (t_r - l) - 0.5, 0, w - 1.001)
             v = np.clip(f * (t - t_u) - 0.5, 0, h - 1.001)
             map_x[sel] = u + offsets[k]
@@ -131,7 +137,7 @@ class Cameras:
         if self._fisheye_maps is None:
             self._build_fisheye_maps()
         map_x, map_y, range_factor, sizes, atlas_h = self._fisheye_maps
-        n, far, f = self.cfg.near_m, self.cfg.far_m, self.face_f
+        n, far = self.cfg.near_m, self.cfg.far_m
         total_w = sum(w for w, _ in sizes)
         atlas_rgb = np.zeros((atlas_h, total_w, 3), np.uint8)
         atlas_z = np.zeros((atlas_h, total_w), np.float32)
@@ -145,7 +151,6 @@ class Cameras:
             atlas_z[:h, x0 : x0 + w] = img.depth_m
             atlas_id[:h, x0 : x0 + w] = img.person_id
             x0 += w
-        del f
         rgb = cv2.remap(
             atlas_rgb, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0
         )

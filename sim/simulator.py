@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
 from collections.abc import Sequence
 
 import numpy as np
@@ -83,6 +84,10 @@ class Simulator:
 
     ``world_seed`` fixes the generated layout; when None the layout follows the
     seed given to :meth:`reset` (same seed, same world, bit for bit).
+    ``windows`` are the fast-path windows rendered each step unless a step asks
+    for others, ``fisheye`` whether the full fisheye is rendered each step,
+    ``window_size_px`` the fast-path window size (160 = the contract's window;
+    96 = the agent's observation size, same field of view).
     """
 
     def __init__(
@@ -92,15 +97,20 @@ class Simulator:
         world_seed: int | None = None,
         windows: Sequence[int] = (2,),
         fisheye: bool = False,
+        window_size_px: int = 160,
     ):
         self.world_cfg = world if isinstance(world, WorldConfig) else load_world(world)
         self.cfg = config or SimConfig()
         self.world_seed = world_seed
         self.default_windows = tuple(windows)
         self.default_fisheye = fisheye
+        self.window_size_px = int(window_size_px)
         self.client = p.connect(p.DIRECT)
+        self._mesh_dir = None
         if self.cfg.camera.renderer == "egl":
             self._load_egl()
+            self._tmp = tempfile.TemporaryDirectory(prefix="avsn_sim_")
+            self._mesh_dir = self._tmp.name
         self.layout: Layout | None = None
         self._episode = -1
 
@@ -132,7 +142,7 @@ class Simulator:
         p.resetSimulation(physicsClientId=self.client)
         self.layout = generate_layout(self.world_cfg, layout_seed)
         n_ped = self.world_cfg.active_pedestrians
-        self.scene = Scene(self.client, self.layout, self.cfg.rover, n_ped, layout_seed)
+        self.scene = Scene(self.client, self.layout, self.cfg.rover, n_ped, layout_seed, self._mesh_dir)
         self.cameras = Cameras(self.client, self.cfg.camera, self.scene.person_lut, self.world_cfg.sky_color)
         self.rover = Rover(self.cfg.rover, self.layout.terrain, self.layout.circles, self.layout.rects)
         self.peds = Pedestrians(
@@ -289,7 +299,8 @@ class Simulator:
 
     def render_windows(self, indices: Sequence[int]) -> dict[int, Image]:
         eye, rot = self.camera_pose()
-        return {int(k): self.cameras.render_window(eye, rot, int(k)) for k in dict.fromkeys(indices)}
+        size = self.window_size_px
+        return {int(k): self.cameras.render_window(eye, rot, int(k), size) for k in dict.fromkeys(indices)}
 
     def render_fisheye(self) -> Image:
         eye, rot = self.camera_pose()

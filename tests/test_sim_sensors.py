@@ -104,3 +104,23 @@ def test_fast_path_windows_match_rectified_fisheye():
             if k < 4:
                 wrong = _reference_rectify(gray_fe, cm.WINDOW_YAWS_DEG[k + 1])
                 assert np.corrcoef(direct.ravel(), wrong.ravel())[0, 1] < corr - 0.2
+
+
+@pytest.mark.slow
+def test_egl_renderer_agrees_with_tiny_renderer():
+    import pkgutil
+
+    from avsn.sim.config import CameraConfig, SimConfig
+
+    if pkgutil.get_loader("eglRenderer") is None:
+        pytest.skip("pybullet's eglRenderer plugin is not installed")
+    images = {}
+    for renderer in ("tiny", "egl"):
+        with Simulator(flat_world(1), SimConfig(camera=CameraConfig(renderer=renderer)), windows=()) as sim:
+            sim.reset(0)
+            sim.place_robot(0.0, 0.0, 0.0)
+            sim.place_pedestrians(np.array([[3.0, 0.3]]))
+            images[renderer] = sim.observe(windows=(2,)).frame.windows[2]
+    a, b = images["tiny"], images["egl"]
+    assert (a.person_id == b.person_id).mean() > 0.99 and (a.person_id == 1).any()
+    assert np.median(np.abs(a.depth_m - b.depth_m)) < 0.05
