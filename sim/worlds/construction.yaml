@@ -9,10 +9,10 @@ terrain:
   bumps_wavelength_m: 5.0
   color: [0.62, 0.58, 0.50]
 obstacles:
-  - {kind: wall, count: 10, size_m: [4.0, 9.0], height_m: [2.0, 2.6], axis_aligned: true}
-  - {kind: barrier, count: 8, size_m: [2.0, 4.0], height_m: [0.8, 1.0], axis_aligned: true}
+  - {kind: wall, count: 16, size_m: [4.0, 9.0], height_m: [2.0, 2.6], axis_aligned: true}
+  - {kind: barrier, count: 10, size_m: [2.0, 4.0], height_m: [0.8, 1.0], axis_aligned: true}
   - {kind: debris, count: 18, size_m: [0.3, 0.9], height_m: [0.2, 0.6]}
-  - {kind: stack, count: 8, size_m: [1.0, 1.8], height_m: [0.8, 1.8]}
+  - {kind: stack, count: 10, size_m: [1.0, 1.8], height_m: [0.8, 1.8]}
 pedestrians:
   count: 2
   routes: 2
