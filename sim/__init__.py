@@ -1,1 +1,9 @@
-"""avsn.sim"""
+"""avsn.sim: the paper's three worlds in pybullet (sections 3.3.1, 3.3.2, 3.4, 4).
+
+Worlds from YAML and a seed, a Leo-Rover-like skid steer, scripted pedestrians
+with a social-force model, the equidistant fisheye / pinhole windows / LiDAR,
+the reward of equation (5) and the episode timing. Entry point:
+:class:`avsn.sim.simulator.Simulator`; the camera contract is
+:mod:`avsn.sim.camera_model`; ``avsn-sim`` is the command line. No torch, no
+runtime imports.
+"""

@@ -63,8 +63,8 @@ class Layout:
     seed: int
     terrain: Terrain
     obstacles: tuple[Obstacle, ...]
-    circles: np.ndarray  # [Mc,3] footprints incl. nothing else
-    rects: np.ndarray  # [Mr,5] footprints incl. boundary walls
+    circles: np.ndarray  # [Mc,3] circular footprints (x, y, r)
+    rects: np.ndarray  # [Mr,5] rectangular footprints (x, y, hx, hy, yaw); the first 4 are the boundary walls
     routes: tuple[np.ndarray, ...]  # each [K,2] closed patrol loop
     free_grid: np.ndarray  # bool [ny,nx] at FREE_GRID_RES_M: rover fits here and it is reachable
     free_origin: tuple[float, float]
