@@ -36,8 +36,11 @@ class TerrainConfig:
     bumps_amplitude_m: float = 0.0  # amplitude of smooth random bumps
     bumps_wavelength_m: float = 8.0
     color: tuple[float, float, float] = (0.55, 0.52, 0.45)
+    textured: bool = True  # a seeded blotch-and-grain texture, so the ground shows motion and edges
+    texture_tile_m: float = 4.0
 
     def __post_init__(self):
+        _check(self.texture_tile_m > 0, "terrain.texture_tile_m must be > 0")
         _check(self.resolution_m > 0, f"terrain.resolution_m must be > 0, got {self.resolution_m}")
         _check(self.bumps_amplitude_m >= 0, "terrain.bumps_amplitude_m must be >= 0")
         _check(self.bumps_wavelength_m > 0, "terrain.bumps_wavelength_m must be > 0")

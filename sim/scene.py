@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pybullet as p
 from avsn.sim.config import PedestrianConfig, RoverConfig
@@ -108,15 +109,27 @@ def rover_parts(cfg: RoverConfig) -> list[Part]:
     return parts
 
 
-def _write_obj(path: Path, terrain) -> Path:
-    """The terrain mesh as a Wavefront OBJ with per-vertex normals."""
+def ground_texture(color, rng: np.random.Generator, size_px: int = 128) -> np.ndarray:
+    """Seamless RGB uint8 [size,size,3] ground texture: soft blotches and fine grain around ``color``."""
+    from scipy import ndimage
+
+    blotch = ndimage.gaussian_filter(rng.standard_normal((size_px, size_px)), 10, mode="wrap")
+    grain = ndimage.gaussian_filter(rng.standard_normal((size_px, size_px)), 0.8, mode="wrap")
+    shade = 1.0 + 0.18 * blotch / (blotch.std() + 1e-9) + 0.08 * grain / (grain.std() + 1e-9)
+    rgb = np.clip(np.asarray(color)[None, None, :] * 255 * shade[..., None], 0, 255)
+    return rgb.astype(np.uint8)
+
+
+def _write_obj(path: Path, terrain, uvs: np.ndarray) -> Path:
+    """The terrain mesh as a Wavefront OBJ with texture coordinates and per-vertex normals."""
     verts, tris = terrain.mesh()
     gy, gx = np.gradient(terrain.heights_m, terrain.res_m)
     normals = np.stack([-gx.ravel(), -gy.ravel(), np.ones(gx.size)], 1)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     lines = [f"v {x:.5f} {y:.5f} {z:.5f}" for x, y, z in verts]
+    lines += [f"vt {u:.5f} {v:.5f}" for u, v in uvs]
     lines += [f"vn {x:.5f} {y:.5f} {z:.5f}" for x, y, z in normals]
-    lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in (tris.reshape(-1, 3) + 1)]
+    lines += [f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in (tris.reshape(-1, 3) + 1)]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -132,8 +145,10 @@ class Scene:
         rover_cfg: RoverConfig,
         n_pedestrians: int,
         seed: int,
-        mesh_file_dir: str | None = None,
+        files_dir: str,
+        egl: bool = False,
     ):
+        """``files_dir`` receives the generated terrain texture (and, for EGL, the terrain OBJ)."""
         self.client = client
         self.layout = layout
         c = client
@@ -145,17 +160,30 @@ class Scene:
             flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
             physicsClientId=c,
         )
-        rgba = [*list(layout.config.terrain.color), 1.0]
-        if mesh_file_dir is None:
+        tcfg = layout.config.terrain
+        uvs = verts[:, :2] / tcfg.texture_tile_m
+        rgba = [1.0, 1.0, 1.0, 1.0] if tcfg.textured else [*list(tcfg.color), 1.0]
+        stem = Path(files_dir) / f"terrain_{layout.config.name}_{seed}"
+        if not egl:
             vis = p.createVisualShape(
-                p.GEOM_MESH, vertices=verts.tolist(), indices=tris.tolist(), rgbaColor=rgba, physicsClientId=c
+                p.GEOM_MESH,
+                vertices=verts.tolist(),
+                indices=tris.tolist(),
+                uvs=uvs.tolist(),
+                rgbaColor=rgba,
+                physicsClientId=c,
             )
         else:  # the EGL plugin cannot draw in-memory meshes: hand it an OBJ file
-            path = _write_obj(
-                Path(mesh_file_dir) / f"terrain_{layout.config.name}_{seed}.obj", layout.terrain
-            )
+            path = _write_obj(stem.with_suffix(".obj"), layout.terrain, uvs)
             vis = p.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=rgba, physicsClientId=c)
         self.terrain_id = p.createMultiBody(0, col, vis, physicsClientId=c)
+        if tcfg.textured:
+            tex_rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7E47]))
+            png = stem.with_suffix(".png")
+            png.parent.mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(png), ground_texture(tcfg.color, tex_rng)[..., ::-1])
+            texture = p.loadTexture(str(png), physicsClientId=c)
+            p.changeVisualShape(self.terrain_id, -1, textureUniqueId=texture, physicsClientId=c)
         self.obstacle_ids = []
         for ob in layout.obstacles:
             half_z = (ob.height + 0.1) / 2

@@ -106,11 +106,9 @@ class Simulator:
         self.default_fisheye = fisheye
         self.window_size_px = int(window_size_px)
         self.client = p.connect(p.DIRECT)
-        self._mesh_dir = None
+        self._files = tempfile.TemporaryDirectory(prefix="avsn_sim_")  # generated texture / mesh files
         if self.cfg.camera.renderer == "egl":
             self._load_egl()
-            self._tmp = tempfile.TemporaryDirectory(prefix="avsn_sim_")
-            self._mesh_dir = self._tmp.name
         self.layout: Layout | None = None
         self._episode = -1
 
@@ -128,6 +126,7 @@ class Simulator:
         if self.client is not None and p.isConnected(self.client):
             p.disconnect(self.client)
         self.client = None
+        self._files.cleanup()
 
     def __enter__(self):
         return self
@@ -142,7 +141,15 @@ class Simulator:
         p.resetSimulation(physicsClientId=self.client)
         self.layout = generate_layout(self.world_cfg, layout_seed)
         n_ped = self.world_cfg.active_pedestrians
-        self.scene = Scene(self.client, self.layout, self.cfg.rover, n_ped, layout_seed, self._mesh_dir)
+        self.scene = Scene(
+            self.client,
+            self.layout,
+            self.cfg.rover,
+            n_ped,
+            layout_seed,
+            self._files.name,
+            egl=self.cfg.camera.renderer == "egl",
+        )
         self.cameras = Cameras(self.client, self.cfg.camera, self.scene.person_lut, self.world_cfg.sky_color)
         self.rover = Rover(self.cfg.rover, self.layout.terrain, self.layout.circles, self.layout.rects)
         self.peds = Pedestrians(
