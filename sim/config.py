@@ -173,8 +173,8 @@ class CameraConfig:
     # samples its edges 2x denser than its center, so the side faces (the
     # periphery) can be coarser. TinyRenderer's cost is per pixel: these two
     # numbers set the fisheye's frame rate (docs/sim.md has the figures).
-    fisheye_front_scale: float = 0.75
-    fisheye_side_scale: float = 0.5
+    fisheye_front_scale: float = 0.7
+    fisheye_side_scale: float = 0.45
 
     def __post_init__(self):
         _check(0 < self.near_m < self.far_m, "camera: need 0 < near_m < far_m")

@@ -94,15 +94,17 @@ def test_fast_path_windows_match_rectified_fisheye():
         sim.place_robot(0.0, 0.0, 0.4)
         r = sim.observe(windows=range(5), fisheye=True)
         gray_fe = r.frame.fisheye.rgb.astype(np.float64).mean(axis=2)
+        # a 1 px blur on both sides: the two renders sample the ground texture on different grids
+        # (TinyRenderer samples textures nearest-neighbour), and aliasing is not what is tested here
         for k in range(5):
-            direct = r.frame.windows[k].rgb.astype(np.float64).mean(axis=2)
-            rect = _reference_rectify(gray_fe, cm.WINDOW_YAWS_DEG[k])
+            direct = ndimage.gaussian_filter(r.frame.windows[k].rgb.astype(np.float64).mean(axis=2), 1.0)
+            rect = ndimage.gaussian_filter(_reference_rectify(gray_fe, cm.WINDOW_YAWS_DEG[k]), 1.0)
             assert direct.std() > 10, "the scene must be textured for this test to mean anything"
             corr = np.corrcoef(direct.ravel(), rect.ravel())[0, 1]
             assert corr > 0.9, f"window {k}: correlation {corr:.3f}"
             # and a one-window misalignment is clearly worse
             if k < 4:
-                wrong = _reference_rectify(gray_fe, cm.WINDOW_YAWS_DEG[k + 1])
+                wrong = ndimage.gaussian_filter(_reference_rectify(gray_fe, cm.WINDOW_YAWS_DEG[k + 1]), 1.0)
                 assert np.corrcoef(direct.ravel(), wrong.ravel())[0, 1] < corr - 0.2
 
 
