@@ -120,3 +120,50 @@ def test_stale_or_refused_action_stops(action, frame):
 
 def test_lockstep_frame_match_moves():
     assert not motion_from_action(_action(), expected_frame_id=41).stale
+
+
+def test_role_core_lockstep_waits_for_the_answer():
+    from avsn.sim.config import EpisodeConfig, SimConfig
+    from avsn.sim.role_core import NotAnsweredError, SimRoleCore
+
+    core = SimRoleCore(
+        flat_world(pedestrians=1), SimConfig(episode=EpisodeConfig(max_steps=3)), clock="lockstep"
+    )
+    try:
+        f0 = core.start()
+        assert f0.frame_id == 0 and set(f0.blocks) == {
+            "camera_raw",
+            "robot_state",
+            "lidar_scan",
+            "world_truth",
+        }
+        assert not core.ready(None) and not core.ready(_action(answered_frame_id=5))
+        with pytest.raises(NotAnsweredError, match="latest frame is 0"):
+            core.advance(_action(answered_frame_id=5))
+        f1 = core.advance(_action(answered_frame_id=0, linear_mps=0.7, angular_radps=0.0))
+        assert f1.frame_id == 1 and not f1.command.stale and f1.command.linear_mps == 0.7
+        assert f1.blocks["robot_state"]["velocities"][0] > 0
+        f2 = core.advance(_action(answered_frame_id=1))
+        f3 = core.advance(_action(answered_frame_id=2))  # third step: truncated, next episode starts
+        assert f2.frame_id == 2 and f3.frame_id == 3
+        assert f3.blocks["world_truth"]["step"] == 0 and core.episode_seed == 1
+    finally:
+        core.close()
+
+
+def test_role_core_realtime_stops_on_stale_action():
+    from avsn.sim.role_core import SimRoleCore
+
+    core = SimRoleCore(flat_world(pedestrians=0), clock="realtime")
+    try:
+        core.start()
+        for _ in range(3):
+            moving = core.advance(_action(answered_frame_id=123, linear_mps=0.7, angular_radps=0.0))
+        assert not moving.command.stale  # realtime does not match frames
+        assert core.sim.rover.state.cmd_linear == pytest.approx(0.45)  # 3 x 0.1 s at 1.5 m/s^2
+        for _ in range(4):
+            stale = core.advance(None)
+        assert stale.command.stale and stale.command.linear_mps == 0.0
+        assert core.sim.rover.state.cmd_linear == 0.0  # braked to a stop within the acceleration limit
+    finally:
+        core.close()
