@@ -187,7 +187,15 @@ class Scene:
         self.obstacle_ids = []
         for ob in layout.obstacles:
             half_z = (ob.height + 0.1) / 2
-            if ob.is_circle:
+            if ob.kind == "rock":  # the dome itself, so the LiDAR sees its curved flank
+                dome = ob.parts[0]
+                cshape = p.createCollisionShape(
+                    p.GEOM_SPHERE,
+                    radius=dome.dims[0],
+                    collisionFramePosition=list(dome.pos),
+                    physicsClientId=c,
+                )
+            elif ob.is_circle:
                 cshape = p.createCollisionShape(
                     p.GEOM_CYLINDER,
                     radius=ob.footprint[2],
