@@ -19,9 +19,10 @@ import resource
 import time
 
 import numpy as np
+from tqdm import tqdm
+
 from avsn.sim.config import CameraConfig, SimConfig
 from avsn.sim.simulator import Simulator
-from tqdm import tqdm
 
 SPEEDS = (-0.5, 0.0, 0.2, 0.35, 0.7)
 

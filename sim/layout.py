@@ -15,12 +15,12 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from avsn.sim import geometry2d as g2
-from avsn.sim.config import ObstacleGroup, WorldConfig
-from avsn.sim.terrain import Terrain, generate_terrain
 from scipy import ndimage
 
 from avsn.config import load_yaml
+from avsn.sim import geometry2d as g2
+from avsn.sim.config import ObstacleGroup, WorldConfig
+from avsn.sim.terrain import Terrain, generate_terrain
 
 WORLD_NAMES = ("inspection", "construction", "island")
 FREE_GRID_RES_M = 0.1

@@ -11,6 +11,7 @@ every body outside every obstacle footprint.
 from __future__ import annotations
 
 import numpy as np
+
 from avsn.sim import geometry2d as g2
 from avsn.sim.config import PedestrianConfig
 

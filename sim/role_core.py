@@ -69,9 +69,9 @@ class SimRoleCore:
     def close(self) -> None:
         self.sim.close()
 
-    def start(self) -> RoleFrame:
-        """Reset and publish frame 0."""
-        self.frame_id = -1
+    def start(self, first_frame_id: int = 0) -> RoleFrame:
+        """Reset and make the first frame (``first_frame_id``: a restarted role continues its count)."""
+        self.frame_id = first_frame_id - 1
         self.episode_seed = self.seed
         return self._frame(self.sim.reset(self.episode_seed), None)
 

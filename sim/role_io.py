@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
 from avsn.sim import camera_model as cm
 from avsn.sim.simulator import MAX_PEDESTRIANS, StepResult
 

@@ -14,6 +14,7 @@ import dataclasses
 import math
 
 import numpy as np
+
 from avsn.sim import geometry2d as g2
 from avsn.sim.config import RoverConfig
 from avsn.sim.terrain import Terrain

@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pybullet as p
+
 from avsn.sim.config import PedestrianConfig, RoverConfig
 from avsn.sim.layout import Layout, Part
 

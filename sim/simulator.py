@@ -21,6 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pybullet as p
+
 from avsn.sim import geometry2d as g2
 from avsn.sim.config import SimConfig, WorldConfig
 from avsn.sim.layout import Layout, generate_layout, load_world, sample_free

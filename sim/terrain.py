@@ -13,6 +13,7 @@ import dataclasses
 import math
 
 import numpy as np
+
 from avsn.sim.config import TerrainConfig
 
 

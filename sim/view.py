@@ -10,9 +10,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import patches, transforms
+
 from avsn.sim import camera_model as cm
 from avsn.sim.simulator import Simulator
-from matplotlib import patches, transforms
 
 PED_COLORS = ("tab:red", "tab:purple", "tab:cyan")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 import pytest
+
 from avsn.runtime import bench_latency as bl
 from avsn.runtime.shm import list_segments
 

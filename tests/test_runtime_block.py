@@ -8,6 +8,8 @@ import time
 
 import numpy as np
 import pytest
+from runtime_helpers import sweep, unique_run_id
+
 from avsn.runtime import (
     Block,
     BlockMismatch,
@@ -18,7 +20,6 @@ from avsn.runtime import (
 )
 from avsn.runtime.layout import DTYPES
 from avsn.runtime.shm import list_segments
-from runtime_helpers import sweep, unique_run_id
 
 
 @pytest.fixture

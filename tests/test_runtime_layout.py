@@ -7,6 +7,9 @@ import textwrap
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from avsn.runtime.layout import (
     CACHE_LINE,
     DTYPES,
@@ -17,8 +20,6 @@ from avsn.runtime.layout import (
     layout_from_dict,
     load_layout,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 
 def test_repository_layout_declares_the_whole_pipeline_with_contract_shapes():

@@ -16,8 +16,9 @@ import subprocess
 import sys
 import time
 
-from avsn.runtime import Block, build_block_spec
 from runtime_helpers import sweep, unique_run_id
+
+from avsn.runtime import Block, build_block_spec
 
 N_WORDS = 8192  # 64 KiB of uint64: a copy is long enough to be overlapped
 FIELDS = [("head", "uint64", ()), ("x", "uint64", (N_WORDS,)), ("tail", "uint64", ())]

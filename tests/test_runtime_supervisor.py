@@ -9,18 +9,13 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
-from avsn.runtime import Block
-from avsn.runtime.layout import layout_from_dict
-from avsn.runtime.manifest import read_manifest
-from avsn.runtime.shm import list_segments, pid_alive
-from runtime_helpers import sweep, unique_run_id
+from runtime_helpers import CLI, Run, unique_run_id
 
-CLI = [sys.executable, "-m", "avsn.runtime.cli"]
+from avsn.runtime.shm import list_segments, pid_alive
 
 SMALL_GRAPH = """
 clock: {clock}
@@ -49,91 +44,6 @@ def write_config(tmp_path, clock="realtime", limit=-1, max_restarts=5, extra="")
     p = tmp_path / f"graph-{clock}.yaml"
     p.write_text(SMALL_GRAPH.format(clock=clock, limit=limit, max_restarts=max_restarts) + extra)
     return p
-
-
-class Run:
-    """A supervisor child process and handles on its blocks."""
-
-    def __init__(self, tmp_path, config, run_id, *args):
-        self.run_id = run_id
-        self.out = open(tmp_path / f"{run_id}.out", "w+")  # noqa: SIM115 (closed in cleanup)
-        self.err = open(tmp_path / f"{run_id}.err", "w+")  # noqa: SIM115
-        self.proc = subprocess.Popen(
-            [*CLI, "supervisor", "start", "--config", str(config), "--run-id", run_id, "--no-live", *args],
-            stdout=self.out,
-            stderr=self.err,
-        )
-        self.blocks: dict[str, Block] = {}
-        self.seen_pids: set[int] = set()
-
-    def wait_manifest(self, timeout=20.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            try:
-                self.manifest = read_manifest(self.run_id)
-                self.layout = layout_from_dict(self.manifest["layout"])
-                if "control" in {n.split(".")[-1] for n in list_segments(self.run_id)}:
-                    return self.manifest
-            except Exception:
-                pass
-            assert self.proc.poll() is None, self.stderr()
-            time.sleep(0.05)
-        raise AssertionError("no manifest: " + self.stderr())
-
-    def block(self, name):
-        if name not in self.blocks:
-            self.blocks[name] = Block.attach(self.layout.blocks[name], self.run_id)
-        return self.blocks[name]
-
-    def role_pids(self):
-        snap = self.block("control").read()
-        pids = {r["name"]: int(snap.data["role_pid"][r["index"]]) for r in self.manifest["roles"]}
-        self.seen_pids |= {p for p in pids.values() if p}
-        return pids
-
-    def restarts(self, role):
-        idx = next(r["index"] for r in self.manifest["roles"] if r["name"] == role)
-        return int(self.block("control").read().data["role_restarts"][idx])
-
-    def wait_for(self, cond, timeout=20.0, what="condition"):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            value = cond()
-            if value:
-                return value
-            time.sleep(0.02)
-        raise AssertionError(f"timed out waiting for {what}; stderr: {self.stderr()}")
-
-    def answers(self):
-        return self.block("bench_answer").publish_count
-
-    def stderr(self):
-        self.err.flush()
-        self.err.seek(0)
-        return self.err.read()
-
-    def stdout(self):
-        self.out.flush()
-        self.out.seek(0)
-        return self.out.read()
-
-    def cleanup(self):
-        for b in self.blocks.values():
-            b.close()
-        self.blocks = {}
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        for pid in self.seen_pids:
-            if pid_alive(pid):
-                os.kill(pid, signal.SIGKILL)
-        sweep(self.run_id)
-        self.out.close()
-        self.err.close()
 
 
 @pytest.fixture

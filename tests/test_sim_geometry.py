@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from avsn.sim import geometry2d as g2
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from avsn.sim import geometry2d as g2
 
 coord = st.floats(-3, 3)
 half = st.floats(0.05, 1.5)

@@ -6,11 +6,12 @@ import itertools
 
 import numpy as np
 import pytest
+from sim_worlds import flat_world
+
 from avsn.sim import geometry2d as g2
 from avsn.sim.layout import WORLD_NAMES, generate_layout, load_world
 from avsn.sim.pedestrians import Pedestrians
 from avsn.sim.simulator import Simulator
-from sim_worlds import flat_world
 
 
 def _distance_to_route(points: np.ndarray, route: np.ndarray) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from avsn.sim.config import RewardConfig
 from avsn.sim.reward import compute_reward, proxemic_penalty
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sim_worlds import flat_world
+
 from avsn.sim.role_io import (
     BlockShapeError,
     camera_raw_fields,
@@ -13,7 +15,6 @@ from avsn.sim.role_io import (
     world_truth_fields,
 )
 from avsn.sim.simulator import Simulator
-from sim_worlds import flat_world
 
 EXPECTED = {
     "camera_raw": {

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pybullet as p
 import pytest
+
 from avsn.sim.config import RoverConfig
 from avsn.sim.rover import Rover
 from avsn.sim.simulator import Simulator

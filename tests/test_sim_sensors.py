@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from avsn.sim import camera_model as cm
-from avsn.sim.simulator import Simulator
 from scipy import ndimage
 from sim_worlds import cluttered_world, flat_world
+
+from avsn.sim import camera_model as cm
+from avsn.sim.simulator import Simulator
 
 
 @pytest.fixture(scope="module")

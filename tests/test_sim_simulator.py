@@ -11,9 +11,10 @@ import sys
 import numpy as np
 import pybullet as p
 import pytest
+from sim_worlds import flat_world
+
 from avsn.sim.config import EpisodeConfig, SimConfig
 from avsn.sim.simulator import Simulator
-from sim_worlds import flat_world
 
 
 def test_goal_reached_pays_and_resamples_from_where_the_robot_stands():

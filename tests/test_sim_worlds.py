@@ -8,11 +8,11 @@ import itertools
 import numpy as np
 import pytest
 import yaml
+
+from avsn.config import ConfigError, from_dict, load_yaml
 from avsn.sim.config import CurriculumConfig, WorldConfig
 from avsn.sim.layout import WORLD_NAMES, generate_layout, load_world, world_path
 from avsn.sim.simulator import Simulator
-
-from avsn.config import ConfigError, from_dict, load_yaml
 
 
 def _yaml(tmp_path, data):
