@@ -1,0 +1,145 @@
+"""DreamerV3 hyperparameters as typed dataclasses (reference 2024 revision: ``dreamerv3/configs.yaml``).
+
+The defaults are the reference's ``agent`` defaults (the size200m model); the size presets in
+``presets.yaml`` (size1m, size12m, ... and a ``tiny`` one for tests) override them, as the reference's
+``size1m:`` blocks do. :func:`make_config` = defaults <- preset <- ``key=value`` overrides, all
+checked by :mod:`avsn.config`.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from importlib import resources
+
+import yaml
+
+from avsn.config import ConfigError, from_dict, override, to_dict
+
+
+@dataclass
+class RSSMConfig:
+    deter: int = 8192
+    hidden: int = 1024
+    stoch: int = 32
+    classes: int = 64
+    blocks: int = 8
+    unimix: float = 0.01
+    free_nats: float = 1.0
+    imglayers: int = 2
+    obslayers: int = 1
+    dynlayers: int = 1
+
+    def __post_init__(self):
+        if self.deter % self.blocks:
+            raise ValueError(f"rssm.deter={self.deter} must be divisible by rssm.blocks={self.blocks}")
+
+
+@dataclass
+class EncoderConfig:
+    depth: int = 64
+    mults: tuple[int, ...] = (2, 3, 4, 4)
+    layers: int = 3
+    units: int = 1024
+    kernel: int = 5
+    symlog: bool = True
+
+
+@dataclass
+class DecoderConfig:
+    depth: int = 64
+    mults: tuple[int, ...] = (2, 3, 4, 4)
+    layers: int = 3
+    units: int = 1024
+    kernel: int = 5
+    bspace: int = 8
+
+
+@dataclass
+class HeadConfig:
+    units: int = 1024
+    bins: int = 255
+    rew_layers: int = 1
+    con_layers: int = 1
+    policy_layers: int = 3
+    value_layers: int = 3
+    policy_outscale: float = 0.01
+    # The paper (2023) mixes 1% uniform into the actor too; the 2024 code's categorical head does not.
+    policy_unimix: float = 0.01
+
+
+@dataclass
+class OptConfig:
+    """LaProp with adaptive gradient clipping and linear warmup (reference ``opt``)."""
+
+    lr: float = 4e-5
+    agc: float = 0.3
+    eps: float = 1e-20
+    beta1: float = 0.9
+    beta2: float = 0.999
+    warmup: int = 1000
+
+
+@dataclass
+class LossScales:
+    rec: float = 1.0
+    rew: float = 1.0
+    con: float = 1.0
+    dyn: float = 1.0
+    rep: float = 0.1
+    policy: float = 1.0
+    value: float = 1.0
+    repval: float = 0.3
+
+
+@dataclass
+class DreamerConfig:
+    rssm: RSSMConfig = field(default_factory=RSSMConfig)
+    enc: EncoderConfig = field(default_factory=EncoderConfig)
+    dec: DecoderConfig = field(default_factory=DecoderConfig)
+    heads: HeadConfig = field(default_factory=HeadConfig)
+    opt: OptConfig = field(default_factory=OptConfig)
+    loss_scales: LossScales = field(default_factory=LossScales)
+    batch_size: int = 16
+    batch_length: int = 64
+    imag_length: int = 15
+    # Imagine from the last ``imag_last`` posterior states of each sequence only (0 = from all B*T,
+    # the reference default ``imag_last: 0``); a cheaper setting for CPU runs.
+    imag_last: int = 0
+    # horizon 333 = discount 1 - 1/333 ~ 0.997; with contdisc the continue target carries the discount.
+    horizon: int = 333
+    contdisc: bool = True
+    lam: float = 0.95
+    actent: float = 3e-4
+    slowreg: float = 1.0
+    slow_rate: float = 0.02
+    retnorm_rate: float = 0.01
+    retnorm_limit: float = 1.0
+    repval_loss: bool = True
+
+
+def presets() -> dict[str, dict]:
+    """The size presets shipped in ``presets.yaml`` (name -> override mapping)."""
+    text = resources.files("avsn.agent").joinpath("presets.yaml").read_text()
+    return yaml.safe_load(text)
+
+
+def _merge(base: dict, upd: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in upd.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def make_config(preset: str | None = "size1m", overrides: list[str] | None = None) -> DreamerConfig:
+    """Reference defaults, then ``preset`` (a name in presets.yaml, or None), then ``overrides``."""
+    data = to_dict(DreamerConfig())
+    if preset:
+        table = presets()
+        if preset not in table:
+            raise ConfigError(
+                "preset", f"unknown preset {preset!r}; known: {', '.join(table)}", "presets.yaml"
+            )
+        data = _merge(data, table[preset])
+    cfg = from_dict(DreamerConfig, data, source=f"preset {preset}")
+    return override(cfg, overrides) if overrides else cfg

@@ -1,0 +1,37 @@
+# DreamerV3 size presets as data (reference configs.yaml, 2024 revision: size1m ... size400m).
+# Each preset overrides the defaults of avsn.agent.dreamer_config.DreamerConfig; the reference
+# regex `.*\.units` applies to encoder, decoder and every head, `.*\.depth` to encoder and decoder.
+size1m:
+  rssm: {deter: 512, hidden: 64, classes: 4}
+  enc: {depth: 4, units: 64}
+  dec: {depth: 4, units: 64}
+  heads: {units: 64}
+size12m:
+  rssm: {deter: 2048, hidden: 256, classes: 16}
+  enc: {depth: 16, units: 256}
+  dec: {depth: 16, units: 256}
+  heads: {units: 256}
+size25m:
+  rssm: {deter: 3072, hidden: 384, classes: 24}
+  enc: {depth: 24, units: 384}
+  dec: {depth: 24, units: 384}
+  heads: {units: 384}
+size50m:
+  rssm: {deter: 4096, hidden: 512, classes: 32}
+  enc: {depth: 32, units: 512}
+  dec: {depth: 32, units: 512}
+  heads: {units: 512}
+size200m:
+  rssm: {deter: 8192, hidden: 1024, classes: 64}
+  enc: {depth: 64, units: 1024}
+  dec: {depth: 64, units: 1024}
+  heads: {units: 1024}
+# Not a reference preset: the reference's `debug` sizes, for unit tests (seconds on a CPU).
+tiny:
+  rssm: {deter: 16, hidden: 8, stoch: 4, classes: 4, blocks: 4}
+  enc: {depth: 2, units: 16, layers: 1}
+  dec: {depth: 2, units: 16, layers: 1}
+  heads: {units: 16, bins: 31, policy_layers: 1, value_layers: 1}
+  batch_size: 4
+  batch_length: 8
+  imag_length: 5

@@ -1,0 +1,105 @@
+"""Uniform replay of fixed-length sequences (reference ``embodied/replay``, ``fracs: {uniform: 1.0}``).
+
+Each of the E parallel environments writes one step per collection step into its own ring of
+``capacity // E`` slots, so a stream is the environment's consecutive steps (episodes follow each other,
+separated by ``is_first``). A sample picks a stream and a start uniformly among all windows of
+``length`` consecutive stored steps. A step holds the observation keys, ``action`` (the action taken
+at that observation), ``reward`` (the reward that came with the observation), ``is_first``, ``is_last``
+and ``is_terminal``, the reference's step format.
+
+:meth:`Replay.save` / :meth:`Replay.load` write and read one ``.npz`` (written to a temporary file,
+then renamed, so an interrupted save never destroys the previous one).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .spaces import ObsKey
+
+FLAG_KEYS = ("is_first", "is_last", "is_terminal")
+
+
+class ReplayError(ValueError):
+    """Bad input to the replay (names the key and what was expected); stored data is left intact."""
+
+
+class Replay:
+    def __init__(self, spec: dict[str, ObsKey], num_envs: int, capacity: int):
+        if capacity < num_envs:
+            raise ReplayError(f"capacity={capacity} must be at least num_envs={num_envs}")
+        self.spec, self.num_envs = spec, num_envs
+        self.slots = capacity // num_envs
+        e, c = num_envs, self.slots
+        self.data: dict[str, np.ndarray] = {}
+        for k, key in spec.items():
+            if key.kind == "image":
+                self.data[k] = np.zeros((e, c, *key.shape), np.uint8)
+            elif key.kind == "discrete":
+                self.data[k] = np.zeros((e, c), np.int64)
+            else:
+                self.data[k] = np.zeros((e, c, *key.shape), np.float32)
+        self.data["action"] = np.zeros((e, c), np.int64)
+        self.data["reward"] = np.zeros((e, c), np.float32)
+        for k in FLAG_KEYS:
+            self.data[k] = np.zeros((e, c), bool)
+        self.pos = 0  # next slot to write (shared by all streams)
+        self.filled = 0  # stored steps per stream
+
+    def __len__(self) -> int:
+        return self.filled * self.num_envs
+
+    def add(self, step: dict[str, np.ndarray]) -> None:
+        """Store one step of every environment: each value has leading axis ``num_envs``."""
+        missing = [k for k in self.data if k not in step]
+        if missing:
+            raise ReplayError(f"step is missing keys {missing}; expected {sorted(self.data)}")
+        for k, arr in self.data.items():
+            v = np.asarray(step[k])
+            if v.shape != (self.num_envs, *arr.shape[2:]):
+                raise ReplayError(
+                    f"step[{k!r}] has shape {v.shape}, expected {(self.num_envs, *arr.shape[2:])}"
+                )
+        for k, arr in self.data.items():
+            arr[:, self.pos] = step[k]
+        self.pos = (self.pos + 1) % self.slots
+        self.filled = min(self.filled + 1, self.slots)
+
+    def can_sample(self, length: int) -> bool:
+        return self.filled >= length
+
+    def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """``batch`` sequences [B, T=length, ...], each uniform over all stored windows."""
+        if not self.can_sample(length):
+            raise ReplayError(f"need {length} stored steps per stream to sample, have {self.filled}")
+        env = rng.integers(0, self.num_envs, batch)
+        start = rng.integers(0, self.filled - length + 1, batch)
+        oldest = self.pos if self.filled == self.slots else 0
+        idx = (oldest + start[:, None] + np.arange(length)[None]) % self.slots  # [B, T]
+        return {k: arr[env[:, None], idx] for k, arr in self.data.items()}
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        out = {f"data/{k}": v[:, : self.slots] for k, v in self.data.items()}
+        out["pos"] = np.array(self.pos)
+        out["filled"] = np.array(self.filled)
+        return out
+
+    def save(self, path: str | Path) -> None:
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, **self.state_dict())
+        os.replace(tmp, path)
+
+    def load(self, path: str | Path) -> None:
+        with np.load(path) as f:
+            for k, arr in self.data.items():
+                src = f[f"data/{k}"]
+                if src.shape != arr.shape:
+                    raise ReplayError(f"{path}: replay key {k!r} has shape {src.shape}, expected {arr.shape}")
+            for k in self.data:
+                self.data[k][...] = f[f"data/{k}"]
+            self.pos = int(f["pos"])
+            self.filled = int(f["filled"])

@@ -1,0 +1,278 @@
+"""The world model's networks: RSSM with a block GRU, encoder and decoder for dict observations.
+
+Follows the reference 2024 revision ``dreamerv3/rssm.py`` (``RSSM``, ``Encoder``, ``Decoder``) and the
+paper's section 2 ("World model learning"):
+
+- deterministic state h (``deter``) updated by a block-diagonal GRU (``blocks`` groups, each seeing
+  the whole previous stochastic state and action through shared input projections);
+- stochastic state z (``stoch`` categoricals of ``classes`` classes) with 1% unimix and
+  straight-through one-hot samples; posterior q(z | h, tokens), prior p(z | h);
+- encoder: symlog'd vectors and one-hot discrete keys into an MLP, images (uint8, /255 - 0.5) into a
+  CNN of stride-1 5x5 convolutions each followed by 2x2 max pooling;
+- decoder: MLP heads for vectors (symlog MSE) and discrete keys (categorical), and an image decoder
+  that builds the lowest-resolution feature map from ``deter`` through a block-linear layer
+  (``bspace`` groups) plus a projection of ``stoch``, then upsamples (nearest x2 + 5x5 conv) to a
+  sigmoid image with an MSE loss summed over pixels.
+
+Tensors: images [N, H, W, C] uint8 at the interface, NCHW inside; latents deter [N, D],
+stoch [N, S, K].
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .distributions import Categorical
+from .dreamer_config import DecoderConfig, EncoderConfig, RSSMConfig
+from .nets import MLP, BlockLinear, ChannelRMSNorm, Conv2d, DenseNormAct, Linear, RMSNorm, symlog
+from .spaces import ObsKey
+
+
+def _image_keys(spec: dict[str, ObsKey]) -> list[str]:
+    return [k for k, v in spec.items() if v.kind == "image"]
+
+
+def _flat_keys(spec: dict[str, ObsKey]) -> list[str]:
+    return [k for k, v in spec.items() if v.kind != "image"]
+
+
+class Encoder(nn.Module):
+    """Dict observation -> token vector [N, E] (vectors MLP ++ flattened CNN features)."""
+
+    def __init__(self, spec: dict[str, ObsKey], cfg: EncoderConfig):
+        super().__init__()
+        self.spec, self.cfg = spec, cfg
+        self.flat_keys = _flat_keys(spec)
+        self.img_keys = _image_keys(spec)
+        self.out_features = 0
+        if self.flat_keys:
+            width = sum(spec[k].size for k in self.flat_keys)
+            self.mlp = MLP(width, cfg.layers, cfg.units)
+            self.out_features += self.mlp.out_features
+        if self.img_keys:
+            h, w = spec[self.img_keys[0]].shape[:2]
+            cin = sum(spec[k].shape[2] for k in self.img_keys)
+            layers = []
+            for mult in cfg.mults:
+                cout = cfg.depth * mult
+                layers += [Conv2d(cin, cout, cfg.kernel), nn.MaxPool2d(2), ChannelRMSNorm(cout), nn.SiLU()]
+                cin = cout
+                h, w = h // 2, w // 2
+            if not (h >= 1 and w >= 1):
+                raise ValueError(
+                    f"encoder: image {spec[self.img_keys[0]].shape} too small for {len(cfg.mults)} stages"
+                )
+            self.cnn = nn.Sequential(*layers)
+            self.out_features += cin * h * w
+
+    def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        outs = []
+        if self.flat_keys:
+            parts = []
+            for k in self.flat_keys:
+                key, x = self.spec[k], obs[k]
+                if key.kind == "discrete":
+                    parts.append(F.one_hot(x.long(), key.classes).float())
+                else:
+                    x = x.float().reshape(x.shape[0], -1)
+                    parts.append(symlog(x) if self.cfg.symlog else x)
+            outs.append(self.mlp(torch.cat(parts, -1)))
+        if self.img_keys:
+            x = torch.cat([obs[k] for k in self.img_keys], -1)  # [N, H, W, C] uint8
+            x = x.permute(0, 3, 1, 2).float() / 255.0 - 0.5
+            outs.append(self.cnn(x).flatten(1))
+        return torch.cat(outs, -1)
+
+
+class ImageDecoder(nn.Module):
+    """feat -> image logits-through-sigmoid [N, H, W, C] in [0, 1] (reference ``Decoder`` with bspace)."""
+
+    def __init__(
+        self, deter: int, stoch_flat: int, height: int, width: int, channels: int, cfg: DecoderConfig
+    ):
+        super().__init__()
+        depths = [cfg.depth * m for m in cfg.mults]
+        factor = 2 ** len(depths)
+        self.minres = (height // factor, width // factor)
+        if self.minres[0] < 1 or self.minres[1] < 1 or height % factor or width % factor:
+            raise ValueError(f"decoder: image {height}x{width} must be divisible by {factor}")
+        self.c0 = depths[-1]
+        units = math.prod(self.minres) * self.c0
+        self.bspace = cfg.bspace
+        if cfg.bspace and (self.c0 % cfg.bspace or deter % cfg.bspace):
+            raise ValueError(
+                f"decoder: dec.bspace={cfg.bspace} must divide the last depth {self.c0} and deter={deter}"
+            )
+        if cfg.bspace:
+            self.sp0 = BlockLinear(deter, units, cfg.bspace)
+            self.sp1 = DenseNormAct(stoch_flat, 2 * cfg.units)
+            self.sp2 = Linear(2 * cfg.units, units)
+        else:
+            self.space = Linear(deter + stoch_flat, units)
+        self.spnorm = ChannelRMSNorm(self.c0)
+        layers = []
+        cin = self.c0
+        for depth in reversed(depths[:-1]):
+            layers += [
+                nn.Upsample(scale_factor=2),
+                Conv2d(cin, depth, cfg.kernel),
+                ChannelRMSNorm(depth),
+                nn.SiLU(),
+            ]
+            cin = depth
+        layers += [nn.Upsample(scale_factor=2), Conv2d(cin, channels, cfg.kernel)]
+        self.convs = nn.Sequential(*layers)
+
+    def forward(self, deter: torch.Tensor, stoch_flat: torch.Tensor) -> torch.Tensor:
+        n = deter.shape[0]
+        h, w = self.minres
+        if self.bspace:
+            g = self.bspace
+            x0 = self.sp0(deter).reshape(n, g, h, w, self.c0 // g)
+            x0 = x0.permute(0, 2, 3, 1, 4).reshape(n, h, w, self.c0)  # '(g h w c) -> h w (g c)'
+            x1 = self.sp2(self.sp1(stoch_flat)).reshape(n, h, w, self.c0)
+            x = (x0 + x1).permute(0, 3, 1, 2)
+        else:
+            x = self.space(torch.cat([stoch_flat, deter], -1)).reshape(n, h, w, self.c0).permute(0, 3, 1, 2)
+        x = F.silu(self.spnorm(x))
+        x = torch.sigmoid(self.convs(x))
+        return x.permute(0, 2, 3, 1)
+
+
+class Decoder(nn.Module):
+    """Reconstruction losses per observation key, each [N] (summed over the key's elements)."""
+
+    def __init__(self, spec: dict[str, ObsKey], deter: int, stoch_flat: int, cfg: DecoderConfig):
+        super().__init__()
+        self.spec = spec
+        self.flat_keys = _flat_keys(spec)
+        self.img_keys = _image_keys(spec)
+        if self.flat_keys:
+            self.mlp = MLP(deter + stoch_flat, cfg.layers, cfg.units)
+            self.heads = nn.ModuleDict(
+                {k: Linear(self.mlp.out_features, spec[k].size) for k in self.flat_keys}
+            )
+        if self.img_keys:
+            h, w = spec[self.img_keys[0]].shape[:2]
+            channels = sum(spec[k].shape[2] for k in self.img_keys)
+            self.image = ImageDecoder(deter, stoch_flat, h, w, channels, cfg)
+
+    def forward(self, deter: torch.Tensor, stoch_flat: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Predictions: vectors in symlog space, discrete keys as logits, images in [0, 1]."""
+        out = {}
+        if self.flat_keys:
+            x = self.mlp(torch.cat([stoch_flat, deter], -1))
+            out.update({k: head(x) for k, head in self.heads.items()})
+        if self.img_keys:
+            img = self.image(deter, stoch_flat)
+            sizes = [self.spec[k].shape[2] for k in self.img_keys]
+            out.update(dict(zip(self.img_keys, torch.split(img, sizes, -1), strict=True)))
+        return out
+
+    def losses(self, pred: dict[str, torch.Tensor], obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        losses = {}
+        for k, p in pred.items():
+            key, target = self.spec[k], obs[k]
+            if key.kind == "image":
+                losses[k] = (p - target.float() / 255.0).square().flatten(1).sum(-1)
+            elif key.kind == "discrete":
+                losses[k] = F.cross_entropy(p, target.long(), reduction="none")
+            else:
+                losses[k] = (p - symlog(target.float().reshape(p.shape))).square().sum(-1)
+        return losses
+
+
+class RSSM(nn.Module):
+    """Recurrent state-space model (reference ``rssm.RSSM``; paper eq. 3)."""
+
+    def __init__(self, cfg: RSSMConfig, token_dim: int, num_actions: int):
+        super().__init__()
+        self.cfg = cfg
+        d, hid, g = cfg.deter, cfg.hidden, cfg.blocks
+        self.num_actions = num_actions
+        self.stoch_flat = cfg.stoch * cfg.classes
+        self.dynin0 = DenseNormAct(d, hid)
+        self.dynin1 = DenseNormAct(self.stoch_flat, hid)
+        self.dynin2 = DenseNormAct(num_actions, hid)
+        hidden = []
+        width = d + g * 3 * hid
+        for _ in range(cfg.dynlayers):
+            hidden += [BlockLinear(width, d, g), RMSNorm(d), nn.SiLU()]
+            width = d
+        self.dynhid = nn.Sequential(*hidden)
+        self.dyngru = BlockLinear(width, 3 * d, g)
+        self.obs_mlp = MLP(d + token_dim, cfg.obslayers, hid)
+        self.obslogit = Linear(self.obs_mlp.out_features, self.stoch_flat)
+        self.img_mlp = MLP(d, cfg.imglayers, hid)
+        self.priorlogit = Linear(self.img_mlp.out_features, self.stoch_flat)
+
+    @property
+    def feat_dim(self) -> int:
+        return self.cfg.deter + self.stoch_flat
+
+    def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        dev = self.obslogit.weight.device
+        deter = torch.zeros(batch, self.cfg.deter, device=dev)
+        stoch = torch.zeros(batch, self.cfg.stoch, self.cfg.classes, device=dev)
+        return deter, stoch
+
+    def dist(self, logits: torch.Tensor) -> Categorical:
+        return Categorical(logits, self.cfg.unimix)
+
+    def sample(self, logits: torch.Tensor) -> torch.Tensor:
+        """Straight-through one-hot sample [N, S, K] of the unimix categoricals."""
+        dist = self.dist(logits)
+        return dist.onehot_straight_through(dist.sample())
+
+    def core(self, deter: torch.Tensor, stoch: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Block GRU step h' = f(h, z, a) (reference ``RSSM._core``)."""
+        g = self.cfg.blocks
+        n = deter.shape[0]
+        x0 = self.dynin0(deter)
+        x1 = self.dynin1(stoch.reshape(n, -1))
+        x2 = self.dynin2(action)
+        x = torch.cat([x0, x1, x2], -1)[:, None, :].expand(n, g, x0.shape[-1] * 3)
+        x = torch.cat([deter.reshape(n, g, -1), x], -1).reshape(n, -1)  # per group: own h ++ shared inputs
+        x = self.dynhid(x)
+        x = self.dyngru(x).reshape(n, g, -1)
+        reset, cand, update = [part.reshape(n, -1) for part in x.chunk(3, -1)]
+        reset = torch.sigmoid(reset)
+        cand = torch.tanh(reset * cand)
+        update = torch.sigmoid(update - 1.0)
+        return update * cand + (1.0 - update) * deter
+
+    def prior_logits(self, deter: torch.Tensor) -> torch.Tensor:
+        return self.priorlogit(self.img_mlp(deter)).reshape(
+            *deter.shape[:-1], self.cfg.stoch, self.cfg.classes
+        )
+
+    def obs_step(self, deter, stoch, prev_action, token, is_first):
+        """One posterior step. ``is_first`` [N] bool resets state and previous action to zero."""
+        keep = (~is_first).float()[:, None]
+        deter, prev_action = deter * keep, prev_action * keep
+        stoch = stoch * keep[:, :, None]
+        deter = self.core(deter, stoch, prev_action)
+        logits = self.obslogit(self.obs_mlp(torch.cat([deter, token], -1)))
+        logits = logits.reshape(-1, self.cfg.stoch, self.cfg.classes)
+        return deter, self.sample(logits), logits
+
+    def img_step(self, deter, stoch, action):
+        deter = self.core(deter, stoch, action)
+        logits = self.prior_logits(deter)
+        return deter, self.sample(logits), logits
+
+    def observe(self, tokens, actions, is_first, state=None):
+        """Posterior rollout over [B, T]; ``actions`` [B, T, A] are the actions *before* each step."""
+        b, t = is_first.shape
+        deter, stoch = self.initial(b) if state is None else state
+        deters, stochs, logits = [], [], []
+        for i in range(t):
+            deter, stoch, logit = self.obs_step(deter, stoch, actions[:, i], tokens[:, i], is_first[:, i])
+            deters.append(deter)
+            stochs.append(stoch)
+            logits.append(logit)
+        return torch.stack(deters, 1), torch.stack(stochs, 1), torch.stack(logits, 1)

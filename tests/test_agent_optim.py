@@ -1,0 +1,51 @@
+"""LaProp + adaptive gradient clipping + warmup against hand-computed updates."""
+
+import pytest
+import torch
+from avsn.agent.optim import LaProp
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_first_laprop_step_is_lr_times_sign_of_gradient():
+    p = torch.nn.Parameter(torch.tensor([10.0, -10.0, 10.0]))
+    opt = LaProp([p], lr=0.1, agc=0.0, warmup=0)
+    p.grad = torch.tensor([3.0, 0.5, -2.0])
+    opt.step()
+    # nu_hat = g^2 -> u = g/|g| = sign(g); m_hat = u
+    torch.testing.assert_close(p.detach(), torch.tensor([9.9, -10.1, 10.1]))
+
+
+def test_second_step_normalizes_before_momentum():
+    p = torch.nn.Parameter(torch.tensor([5.0]))
+    b1, b2, lr = 0.9, 0.999, 0.01
+    opt = LaProp([p], lr=lr, agc=0.0, warmup=0, beta1=b1, beta2=b2)
+    g1, g2 = 1.0, 4.0
+    p.grad = torch.tensor([g1])
+    opt.step()
+    p.grad = torch.tensor([g2])
+    opt.step()
+    nu = (1 - b2) * b2 * g1**2 + (1 - b2) * g2**2
+    u2 = g2 / (nu / (1 - b2**2)) ** 0.5
+    m = b1 * (1 - b1) * 1.0 + (1 - b1) * u2
+    expected = 5.0 - lr * 1.0 - lr * m / (1 - b1**2)
+    assert p.item() == pytest.approx(expected, rel=1e-6)
+
+
+def test_warmup_starts_at_zero_and_agc_limits_the_gradient():
+    p = torch.nn.Parameter(torch.tensor([1.0]))
+    opt = LaProp([p], lr=1.0, agc=0.3, warmup=4)
+    p.grad = torch.tensor([100.0])
+    opt.step()
+    assert p.item() == 1.0  # lr 0 at the first update (count 0), as optax's linear warmup
+    assert opt.current_lr(opt.param_groups[0]) == 0.25
+    # AGC: |g| = 100 > 0.3 * |p| = 0.3 -> g clipped to 0.3 before entering the second moment
+    state = opt.state[p]
+    assert state["nu"].item() == pytest.approx((1 - 0.999) * 0.3**2, rel=1e-5)

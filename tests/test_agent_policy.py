@@ -1,0 +1,122 @@
+"""The policy interface: registry, random baseline, Dreamer adapter on dict observations."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from avsn.agent import action_codec as codec
+from avsn.agent.dreamer import Dreamer
+from avsn.agent.dreamer_config import make_config
+from avsn.agent.dreamer_policy import DreamerPolicy
+from avsn.agent.policy import Command, PolicyNotFound, available_policies, load_policy
+from avsn.agent.spaces import obs_spec
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_registry_knows_dreamer_and_random_and_rejects_unknown_names():
+    assert {"dreamer", "random"} <= set(available_policies())
+    with pytest.raises(PolicyNotFound, match="nav9"):
+        load_policy("nav9")
+
+
+def test_random_policy_covers_the_180_actions_and_keeps_vis_window_in_range():
+    pol = load_policy("random", seed=0)
+    pol.reset()
+    seen = set()
+    window = codec.CENTER_WINDOW
+    for _ in range(5000):
+        cmd = pol.act({})
+        seen.add(cmd.action_index)
+        assert 0 <= cmd.vis_window <= 4
+        assert cmd.vis_window - window == cmd.pan  # pan is the change actually applied
+        window = cmd.vis_window
+    assert seen == set(range(180))
+
+
+def test_command_from_action_decodes_through_the_codec():
+    cmd = Command.from_action(codec.encode(4, 6, codec.PAN_LEFT), vis_window=4)
+    assert (cmd.linear_mps, cmd.angular_radps, cmd.vis_window, cmd.pan) == (0.7, 0.0, 4, 0)  # clipped pan
+    cmd = Command.from_action(codec.encode(0, 6, codec.PAN_RIGHT), vis_window=2)
+    assert (cmd.linear_mps, cmd.vis_window, cmd.pan) == (-0.5, 1, -1)
+
+
+def avsn_like_space():
+    return gym.spaces.Dict(
+        {
+            "fused_image": gym.spaces.Box(0, 255, (32, 32, 3), np.uint8),
+            "heat_vector": gym.spaces.Box(0, np.inf, (192,), np.float32),
+            "vis_window": gym.spaces.Discrete(5),
+            "imu": gym.spaces.Box(-np.pi, np.pi, (3,), np.float32),
+        }
+    )
+
+
+def test_actor_samples_cover_a_180_way_space():
+    torch.manual_seed(0)
+    space = avsn_like_space()
+    cfg = make_config("tiny", ["enc.mults=[2,3,4]", "dec.mults=[2,3,4]"])
+    agent = Dreamer(obs_spec(space), 180, cfg)
+    feat = torch.randn(20000, agent.rssm.feat_dim)
+    with torch.no_grad():
+        actions = agent.policy_dist(feat).sample()
+    counts = torch.bincount(actions, minlength=180)
+    assert counts.numel() == 180 and (counts > 0).all()
+    # near-uniform at initialization (output scale 0.01): every action close to 1/180
+    assert counts.max().item() < 3 * 20000 / 180
+
+
+def test_dreamer_policy_from_checkpoint_acts_on_dict_observations(tmp_path):
+    torch.manual_seed(0)
+    space = avsn_like_space()
+    spec = obs_spec(space)
+    cfg = make_config("tiny", ["enc.mults=[2,3,4]", "dec.mults=[2,3,4]"])
+    agent = Dreamer(spec, 180, cfg)
+    from avsn.config import to_dict
+
+    ckpt = tmp_path / "checkpoint.pt"
+    torch.save(
+        {
+            "spec": {k: to_dict(v) for k, v in spec.items()},
+            "num_actions": 180,
+            "dreamer_config": to_dict(cfg),
+            "model": agent.state_dict(),
+        },
+        ckpt,
+    )
+    pol = load_policy("dreamer", checkpoint=str(ckpt))
+    assert set(pol.inputs) == set(space.spaces)
+    pol.reset()
+    window = codec.CENTER_WINDOW
+    for _ in range(20):
+        cmd = pol.act(space.sample())
+        assert 0 <= cmd.action_index < 180
+        act = codec.decode(cmd.action_index)
+        assert cmd.linear_mps == act.linear_mps and cmd.angular_radps == act.angular_radps
+        assert cmd.vis_window == codec.apply_pan(window, act.pan_i)
+        window = cmd.vis_window
+    with pytest.raises(KeyError, match="fused_image"):
+        pol.act({"imu": np.zeros(3)})
+
+
+def test_dreamer_policy_state_is_recurrent_and_reset_clears_it():
+    torch.manual_seed(0)
+    space = gym.spaces.Dict({"x": gym.spaces.Box(-1, 1, (3,), np.float32)})
+    agent = Dreamer(obs_spec(space), 2, make_config("tiny"))
+    pol = DreamerPolicy(model=agent)
+    pol.reset()
+    pol.act({"x": np.ones(3, np.float32)})
+    deter_after_one = pol.state[0].clone()
+    pol.act({"x": np.ones(3, np.float32)})
+    assert not torch.equal(pol.state[0], deter_after_one)  # state carries over between steps
+    pol.reset()
+    assert torch.count_nonzero(pol.state[0]) == 0
+    cmd = pol.act({"x": np.ones(3, np.float32)})
+    assert cmd.action_index in (0, 1) and cmd.linear_mps == 0.0  # not a rover action space

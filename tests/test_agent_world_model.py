@@ -1,0 +1,79 @@
+"""A tiny world model overfits a tiny replay; a full update runs on dict observations with images."""
+
+import numpy as np
+import pytest
+import torch
+from avsn.agent.dreamer import Dreamer
+from avsn.agent.dreamer_config import make_config
+from avsn.agent.spaces import ObsKey
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def tiny_batch(b=4, t=8):
+    g = torch.Generator().manual_seed(0)
+    phase = torch.randint(0, 4, (b, 1), generator=g)
+    k = (torch.arange(t)[None] + phase) % 4  # a deterministic cycle the model can learn
+    obs = torch.stack([torch.cos(k * np.pi / 2), torch.sin(k * np.pi / 2)], -1).float() * 3.0
+    return {
+        "obs": obs,
+        "flag": (k % 2),
+        "action": k % 2,
+        "reward": (k == 0).float(),
+        "is_first": torch.zeros(b, t, dtype=torch.bool).index_fill_(1, torch.tensor([0]), True),
+        "is_last": torch.zeros(b, t, dtype=torch.bool),
+        "is_terminal": torch.zeros(b, t, dtype=torch.bool),
+    }
+
+
+def test_tiny_world_model_overfits_tiny_replay():
+    torch.manual_seed(0)
+    spec = {"flag": ObsKey("discrete", (), 2), "obs": ObsKey("vector", (2,))}
+    cfg = make_config("tiny", ["opt.lr=3.0e-3", "opt.warmup=0"])
+    agent = Dreamer(spec, 2, cfg)
+    batch = tiny_batch()
+    first = agent.train_step(batch, imagine=False)
+    for _ in range(250):
+        last = agent.train_step(batch, imagine=False)
+    assert last["loss/rec/obs"] < 0.1 * first["loss/rec/obs"], (first, last)
+    assert last["loss/rec/flag"] < 0.1 * first["loss/rec/flag"]
+    assert last["loss/rew"] < 0.2 * first["loss/rew"]
+    # reward head predicts the cycle's reward: 1 at phase 0, 0 elsewhere
+    with torch.no_grad():
+        flat = {k: batch[k].reshape(-1, *batch[k].shape[2:]) for k in spec}
+        tokens = agent.encoder(flat).reshape(4, 8, -1)
+        prev = torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1)
+        deter, stoch, _ = agent.rssm.observe(tokens, agent.onehot(prev), batch["is_first"])
+        pred = agent.value(agent.reward, agent.feat(deter, stoch)).pred()
+    assert (pred - batch["reward"]).abs().max() < 0.25
+
+
+def test_full_update_with_images_changes_every_trained_module():
+    torch.manual_seed(0)
+    spec = {"image": ObsKey("image", (16, 16, 3)), "vec": ObsKey("vector", (3,))}
+    cfg = make_config("tiny", ["opt.warmup=0", "enc.mults=[2,4]", "dec.mults=[2,4]"])
+    agent = Dreamer(spec, 5, cfg)
+    b, t = cfg.batch_size, cfg.batch_length
+    batch = {
+        "image": torch.randint(0, 256, (b, t, 16, 16, 3), dtype=torch.uint8),
+        "vec": torch.randn(b, t, 3),
+        "action": torch.randint(0, 5, (b, t)),
+        "reward": torch.randn(b, t),
+        "is_first": torch.zeros(b, t, dtype=torch.bool),
+        "is_last": torch.zeros(b, t, dtype=torch.bool),
+        "is_terminal": torch.rand(b, t) < 0.1,
+    }
+    before = {n: p.detach().clone() for n, p in agent.named_parameters()}
+    for _ in range(2):
+        metrics = agent.train_step(batch)
+    for name in ("loss/rec/image", "loss/rec/vec", "loss/policy", "loss/value", "loss/repval", "loss/dyn"):
+        assert np.isfinite(metrics[name])
+    changed = {n.split(".")[0] for n, p in agent.named_parameters() if not torch.equal(p, before[n])}
+    assert {"encoder", "rssm", "decoder", "reward", "cont", "actor", "critic", "slow_critic"} <= changed
