@@ -82,9 +82,11 @@ class Replay:
         return {k: arr[env[:, None], idx] for k, arr in self.data.items()}
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        out = {f"data/{k}": v[:, : self.slots] for k, v in self.data.items()}
+        """The stored steps only: slots [0, filled) (all slots once the ring has wrapped)."""
+        out = {f"data/{k}": v[:, : self.filled] for k, v in self.data.items()}
         out["pos"] = np.array(self.pos)
         out["filled"] = np.array(self.filled)
+        out["slots"] = np.array(self.slots)
         return out
 
     def save(self, path: str | Path) -> None:
@@ -94,12 +96,15 @@ class Replay:
         os.replace(tmp, path)
 
     def load(self, path: str | Path) -> None:
+        """Replace the contents with a saved replay of the same layout (checked before any change)."""
         with np.load(path) as f:
+            filled, slots = int(f["filled"]), int(f["slots"])
+            if slots != self.slots:
+                raise ReplayError(f"{path}: replay has {slots} slots per stream, expected {self.slots}")
             for k, arr in self.data.items():
-                src = f[f"data/{k}"]
-                if src.shape != arr.shape:
-                    raise ReplayError(f"{path}: replay key {k!r} has shape {src.shape}, expected {arr.shape}")
+                want = (self.num_envs, filled, *arr.shape[2:])
+                if f"data/{k}" not in f.files or f[f"data/{k}"].shape != want:
+                    raise ReplayError(f"{path}: replay key {k!r} missing or not of shape {want}")
             for k in self.data:
-                self.data[k][...] = f[f"data/{k}"]
-            self.pos = int(f["pos"])
-            self.filled = int(f["filled"])
+                self.data[k][:, :filled] = f[f"data/{k}"]
+            self.pos, self.filled = int(f["pos"]), filled

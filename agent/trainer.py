@@ -20,6 +20,7 @@ reference's ``is_last`` -> ``is_first`` sequence.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -88,7 +89,7 @@ class Ratio:
 
 def make_vector_env(env_id: str, num_envs: int) -> gym.vector.VectorEnv:
     gridworld.register()
-    fns = [lambda: gym.make(env_id) for _ in range(num_envs)]
+    fns = [functools.partial(gym.make, env_id) for _ in range(num_envs)]  # picklable, unlike lambdas
     return gym.vector.SyncVectorEnv(fns, autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP)
 
 
@@ -187,7 +188,8 @@ class Trainer:
     def state_dict(self) -> dict:
         try:
             envs_blob = pickle.dumps(self.envs)
-        except Exception:  # environments holding OS resources cannot be pickled
+        except Exception as e:  # environments holding OS resources cannot be pickled
+            log.warning("environments cannot be pickled (%s): a resume starts new episodes", e)
             envs_blob = None
         return {
             "format": 1,

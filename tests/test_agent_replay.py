@@ -70,6 +70,6 @@ def test_save_and_load_round_trip(tmp_path):
     for k in a:
         np.testing.assert_array_equal(a[k], b[k])
     wrong = Replay(SPEC, num_envs=2, capacity=40)
-    with pytest.raises(ReplayError, match="shape"):
+    with pytest.raises(ReplayError, match="slots"):
         wrong.load(tmp_path / "r.npz")
     assert wrong.filled == 0

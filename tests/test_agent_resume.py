@@ -1,0 +1,77 @@
+"""Checkpoint resume reproduces the continuation of a run bit for bit on CPU."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from avsn.agent.trainer import TrainConfig, Trainer
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    n = torch.get_num_threads()
+    yield
+    torch.set_num_threads(n)
+
+
+def config(logdir) -> TrainConfig:
+    return TrainConfig(
+        env="CartPole-v1",
+        envs=2,
+        preset="tiny",
+        overrides=["opt.warmup=0"],
+        train_ratio=16.0,  # batch 4 x 8 = 32 replayed steps per update: one update per 2 env steps
+        prefill=16,
+        replay_size=1000,
+        logdir=str(logdir),
+        progress=False,
+        seed=3,
+    )
+
+
+def snapshot(tr: Trainer) -> dict:
+    out = {f"model/{k}": v.clone() for k, v in tr.agent.state_dict().items()}
+    for i, st in enumerate(tr.agent.opt.state.values()):
+        out[f"opt/{i}/nu"] = st["nu"].clone()
+        out[f"opt/{i}/mu"] = st["mu"].clone()
+    return out
+
+
+def test_resume_reproduces_the_next_updates_bit_for_bit(tmp_path):
+    a = Trainer(config(tmp_path))
+    for _ in range(25):
+        a.iterate()
+    assert a.grad_steps > 5
+    a.save()
+    steps_at_save = (a.env_steps, a.grad_steps)
+    for _ in range(3):
+        a.iterate()
+    assert a.grad_steps > steps_at_save[1]  # the continuation contains updates
+    after_a = snapshot(a)
+
+    b = Trainer(config(tmp_path))
+    b.load()
+    assert (b.env_steps, b.grad_steps) == steps_at_save
+    for _ in range(3):
+        b.iterate()
+    after_b = snapshot(b)
+    assert after_a.keys() == after_b.keys()
+    for k in after_a:
+        assert torch.equal(after_a[k], after_b[k]), k
+    assert (a.env_steps, a.grad_steps) == (b.env_steps, b.grad_steps)
+    for k in a.replay.data:
+        np.testing.assert_array_equal(a.replay.data[k], b.replay.data[k])
+
+
+def test_run_resumes_from_logdir_and_keeps_one_metrics_history(tmp_path):
+    cfg = config(tmp_path)
+    cfg.steps, cfg.log_every = 40, 10
+    Trainer(cfg).run()
+    cfg.steps = 60
+    summary = Trainer(cfg).run()
+    assert summary["env_steps"] == 60
+    lines = [json.loads(ln) for ln in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    steps = [r["env_steps"] for r in lines]
+    assert steps == sorted(steps) and len(steps) == len(set(steps))  # no duplicated history
+    assert steps[-1] == 60 and any(r["grad_steps"] > 0 for r in lines)
