@@ -139,6 +139,20 @@ class Categorical:
         return math.log(self.logits.shape[-1])
 
 
+def sample_unimix(logits: torch.Tensor, unimix: float) -> torch.Tensor:
+    """Integer samples [...] of the unimix categorical, without building log-probabilities.
+
+    The same inverse-CDF draw as :meth:`Categorical.sample` (one uniform number per draw), for
+    rollouts without gradients, where the log-space round trip of :class:`Categorical` is wasted work.
+    """
+    probs = torch.softmax(logits, -1)
+    if unimix:
+        probs = (1.0 - unimix) * probs + unimix / logits.shape[-1]
+    cdf = probs.cumsum(-1)
+    u = torch.rand(cdf.shape[:-1], device=cdf.device, dtype=cdf.dtype) * cdf[..., -1]
+    return (cdf <= u[..., None]).sum(-1).clamp_(max=cdf.shape[-1] - 1)
+
+
 def binary_logp(logit: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """log p(target) for a Bernoulli with ``logit``; target may be soft (the continue discount)."""
     return target * F.logsigmoid(logit) + (1.0 - target) * F.logsigmoid(-logit)

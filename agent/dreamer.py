@@ -28,7 +28,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .distributions import Categorical, TwoHot, binary_logp, symexp_bins
+from .distributions import Categorical, TwoHot, binary_logp, sample_unimix, symexp_bins
 from .dreamer_config import DreamerConfig
 from .nets import MLP, Linear
 from .optim import LaProp
@@ -173,13 +173,14 @@ class Dreamer(nn.Module):
 
     def _imagine(self, deter: torch.Tensor, stoch: torch.Tensor):
         """Roll the prior ``imag_length`` steps from each start; returns feats and actions [N, H+1]."""
+        unimix = self.cfg.heads.policy_unimix
         feats, acts = [self.feat(deter, stoch)], []
         for _ in range(self.cfg.imag_length):
-            action = self.policy_dist(feats[-1]).sample()
+            action = sample_unimix(self.actor(feats[-1]), unimix)
             acts.append(action)
             deter, stoch, _ = self.rssm.img_step(deter, stoch, self.onehot(action))
             feats.append(self.feat(deter, stoch))
-        acts.append(self.policy_dist(feats[-1]).sample())
+        acts.append(sample_unimix(self.actor(feats[-1]), unimix))
         return torch.stack(feats, 1), torch.stack(acts, 1)
 
     def _imagination_loss(self, deter: torch.Tensor, stoch: torch.Tensor):

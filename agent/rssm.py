@@ -26,7 +26,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .distributions import Categorical
+from .distributions import Categorical, sample_unimix
 from .dreamer_config import DecoderConfig, EncoderConfig, RSSMConfig
 from .nets import MLP, BlockLinear, ChannelRMSNorm, Conv2d, DenseNormAct, Linear, RMSNorm, symlog
 from .spaces import ObsKey
@@ -225,6 +225,9 @@ class RSSM(nn.Module):
 
     def sample(self, logits: torch.Tensor) -> torch.Tensor:
         """Straight-through one-hot sample [N, S, K] of the unimix categoricals."""
+        if not torch.is_grad_enabled():  # imagination and acting: no straight-through needed
+            index = sample_unimix(logits, self.cfg.unimix)
+            return F.one_hot(index, logits.shape[-1]).to(logits.dtype)
         dist = self.dist(logits)
         return dist.onehot_straight_through(dist.sample())
 

@@ -106,3 +106,17 @@ def test_kl_with_free_bits_on_constructed_distributions():
     torch.testing.assert_close(total, 4 * kl_far)
     total.backward()
     assert logits_q.grad.abs().sum() > 0
+
+
+def test_both_samplers_draw_the_unimix_probabilities():
+    from avsn.agent.distributions import sample_unimix
+
+    torch.manual_seed(0)
+    logits = torch.tensor([3.0, 0.0, -2.0, 1.0, -50.0]).expand(200_000, 5)
+    probs = Categorical(logits[:1], unimix=0.01).probs[0]
+    for draws in (Categorical(logits, unimix=0.01).sample(), sample_unimix(logits, 0.01)):
+        freq = torch.bincount(draws, minlength=5).double() / draws.numel()
+        # 5 standard errors of a binomial proportion
+        tol = 5 * torch.sqrt(probs * (1 - probs) / draws.numel()).double()
+        assert torch.all((freq - probs.double()).abs() < tol), (freq, probs)
+    assert probs[4] > 0.0019  # the -50 logit keeps its 0.2% unimix share
