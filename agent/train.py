@@ -4,6 +4,7 @@
     avsn-train agent --env CartPole-v1 --policy random --steps 20000 --logdir runs/cartpole_random
     avsn-train agent --plot runs/cartpole runs/cartpole_random --out docs/agent/cartpole.png
     avsn-train agent --bench
+    avsn-train agent --eval runs/cartpole/checkpoint.pt --env CartPole-v1 --episodes 20
 
 Rerunning a training command with the same ``--logdir`` resumes from its checkpoint. DreamerV3
 settings: ``--preset`` (size1m, size12m, ...) and ``--set key=value`` (e.g. ``--set opt.lr=1e-4``).
@@ -47,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="learning_curve.png", help="figure path for --plot")
     p.add_argument("--threshold", type=float, default=None, help="success threshold line for --plot")
     p.add_argument("--title", default=None)
+    p.add_argument("--eval", metavar="CHECKPOINT", help="evaluate this checkpoint on --env instead")
+    p.add_argument("--episodes", type=int, default=20, help="episodes for --eval")
+    p.add_argument("--greedy", action="store_true", help="--eval with the most probable action")
     return p
 
 
@@ -62,6 +66,16 @@ def main(argv: list[str] | None = None) -> int:
 
         plot_runs(args.plot, args.out, threshold=args.threshold, title=args.title)
         print(args.out)
+        return 0
+    if args.eval:
+        from .evaluate import evaluate, summary
+
+        returns = evaluate(
+            args.eval, args.env, args.episodes, greedy=args.greedy, progress=not args.no_progress
+        )
+        print(
+            json.dumps({"checkpoint": args.eval, "env": args.env, "greedy": args.greedy, **summary(returns)})
+        )
         return 0
     tcfg = TrainConfig(
         env=args.env,
