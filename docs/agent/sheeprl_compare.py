@@ -24,6 +24,10 @@ import hydra
 import numpy as np
 import sheeprl
 import torch
+from avsn.agent.bench import cartpole_space, random_batch
+from avsn.agent.dreamer import Dreamer
+from avsn.agent.dreamer_config import make_config
+from avsn.agent.spaces import obs_spec
 from hydra import compose, initialize_config_dir
 from lightning import Fabric
 from omegaconf import OmegaConf
@@ -31,11 +35,6 @@ from sheeprl.algos.dreamer_v3_5.agent import build_agent
 from sheeprl.algos.dreamer_v3_5.dreamer_v3_5 import train
 from sheeprl.algos.dreamer_v3_5.utils import Moments
 from sheeprl.utils.utils import dotdict
-
-from avsn.agent.bench import cartpole_space, random_batch
-from avsn.agent.dreamer import Dreamer
-from avsn.agent.dreamer_config import make_config
-from avsn.agent.spaces import obs_spec
 
 torch.set_num_threads(1)
 overrides = [
@@ -56,7 +55,8 @@ obs_space = gym.spaces.Dict({"state": gym.spaces.Box(-np.inf, np.inf, (4,), np.f
 world_model, actor, critic, target_critic, _ = build_agent(fabric, (2,), False, cfg, obs_space)
 params = [*world_model.parameters(), *actor.parameters(), *critic.parameters()]
 print("sheeprl dreamer_v3_5_1M trainable parameters:", sum(p.numel() for p in params))
-optimizer = fabric.setup_optimizers(hydra.utils.instantiate(cfg.algo.optimizer, params=params, _convert_="all"))
+optimizer = hydra.utils.instantiate(cfg.algo.optimizer, params=params, _convert_="all")
+optimizer = fabric.setup_optimizers(optimizer)
 m = cfg.algo.actor.moments
 moments = Moments(m.decay, m.max, m.percentile.low, m.percentile.high)
 T, B = 64, 16
@@ -71,7 +71,8 @@ data = {
 }
 ours = Dreamer(obs_spec(cartpole_space()), 2, make_config("size1m"))
 batch = random_batch(ours.spec, 2, B, T)
-print("avsn.agent size1m trainable parameters:", sum(p.numel() for n, p in ours.named_parameters() if "slow" not in n))
+ours_params = sum(p.numel() for n, p in ours.named_parameters() if "slow" not in n)
+print("avsn.agent size1m trainable parameters:", ours_params)
 times = {"sheeprl": [], "avsn": []}
 for i in range(12):
     t0 = time.perf_counter()
