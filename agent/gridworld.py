@@ -9,6 +9,10 @@ the agent must find both squares in pixels.
 
 A random policy reaches the goal in about half the episodes and scores near 0; the optimal policy
 needs at most 8 moves and scores above 0.84.
+
+``PixelGoalGridDense-v0`` is the same task with a progress term, ``progress_reward`` (0.1) times the
+decrease of the Manhattan distance to the goal, added every step (in the spirit of the distance
+progress term of the AVSN reward, paper eq. 5): the same optimum, a denser signal.
 """
 
 from __future__ import annotations
@@ -19,18 +23,27 @@ import gymnasium as gym
 import numpy as np
 
 ENV_ID = "avsn-agent/PixelGoalGrid-v0"
+DENSE_ENV_ID = "avsn-agent/PixelGoalGridDense-v0"
 MOVES = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
 
 
 class PixelGoalGrid(gym.Env):
     metadata: ClassVar[dict] = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, size: int = 5, max_steps: int = 40, image_px: int = 32, step_penalty: float = 0.02):
+    def __init__(
+        self,
+        size: int = 5,
+        max_steps: int = 40,
+        image_px: int = 32,
+        step_penalty: float = 0.02,
+        progress_reward: float = 0.0,
+    ):
         cell = image_px // size
         if cell < 2:
             raise ValueError(f"PixelGoalGrid: image_px={image_px} too small for a {size}x{size} grid")
         self.size, self.max_steps, self.image_px, self.cell = size, max_steps, image_px, cell
         self.step_penalty = step_penalty
+        self.progress_reward = progress_reward
         self.offset = (image_px - cell * size) // 2
         self.observation_space = gym.spaces.Dict(
             {"image": gym.spaces.Box(0, 255, (image_px, image_px, 3), np.uint8)}
@@ -57,10 +70,12 @@ class PixelGoalGrid(gym.Env):
         return {"image": self._draw()}, {}
 
     def step(self, action):
+        before = int(np.abs(self.agent - self.goal).sum())
         self.agent = np.clip(self.agent + MOVES[int(action)], 0, self.size - 1)
         self.t += 1
         reached = bool((self.agent == self.goal).all())
         reward = 1.0 if reached else -self.step_penalty
+        reward += self.progress_reward * (before - int(np.abs(self.agent - self.goal).sum()))
         truncated = (not reached) and self.t >= self.max_steps
         return {"image": self._draw()}, reward, reached, truncated, {}
 
@@ -71,3 +86,5 @@ class PixelGoalGrid(gym.Env):
 def register() -> None:
     if ENV_ID not in gym.registry:
         gym.register(ENV_ID, entry_point=PixelGoalGrid)
+    if DENSE_ENV_ID not in gym.registry:
+        gym.register(DENSE_ENV_ID, entry_point=PixelGoalGrid, kwargs={"progress_reward": 0.1})

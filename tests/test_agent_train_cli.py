@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from avsn.agent import train
@@ -26,6 +27,19 @@ def test_pixel_grid_world_rewards_and_termination():
     assert (r, term, trunc) == (-0.02, False, False)
     _, r, term, _, _ = env.step(3)  # right onto the goal
     assert (r, term) == (1.0, True)
+
+
+def test_dense_variant_adds_the_progress_term():
+    env = PixelGoalGrid(progress_reward=0.1)
+    env.reset(seed=0)
+    env.agent, env.goal = np.array([0, 0]), np.array([0, 2])
+    _, r, term, _, _ = env.step(3)  # one cell closer: -0.02 + 0.1
+    assert r == pytest.approx(0.08) and not term
+    _, r, _, _, _ = env.step(2)  # one cell away again
+    assert r == pytest.approx(-0.12)
+    env.step(3)
+    _, r, term, _, _ = env.step(3)  # onto the goal: 1 + 0.1
+    assert r == pytest.approx(1.1) and term
 
 
 def test_cli_trains_resumes_and_plots(tmp_path):
