@@ -10,6 +10,11 @@ the agent must find both squares in pixels.
 A random policy reaches the goal in about half the episodes and scores near 0; the optimal policy
 needs at most 8 moves and scores above 0.84.
 
+``-v1`` versions draw the agent yellow on the frame where it reaches the goal (the terminal frame),
+so that reward and termination can be read off that frame; in ``-v0`` that frame shows only the
+white agent where the goal was, and our first runs' world models had not learned the terminal reward
+after 2.4k updates (docs/agent/README.md).
+
 ``PixelGoalGridDense-v0`` is the same task with a progress term, ``progress_reward`` (0.1) times the
 decrease of the Manhattan distance to the goal, added every step (in the spirit of the distance
 progress term of the AVSN reward, paper eq. 5): the same optimum, a denser signal.
@@ -24,6 +29,8 @@ import numpy as np
 
 ENV_ID = "avsn-agent/PixelGoalGrid-v0"
 DENSE_ENV_ID = "avsn-agent/PixelGoalGridDense-v0"
+ENV_ID_V1 = "avsn-agent/PixelGoalGrid-v1"
+DENSE_ENV_ID_V1 = "avsn-agent/PixelGoalGridDense-v1"
 MOVES = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
 
 
@@ -37,6 +44,7 @@ class PixelGoalGrid(gym.Env):
         image_px: int = 32,
         step_penalty: float = 0.02,
         progress_reward: float = 0.0,
+        success_color: bool = False,
     ):
         cell = image_px // size
         if cell < 2:
@@ -44,6 +52,7 @@ class PixelGoalGrid(gym.Env):
         self.size, self.max_steps, self.image_px, self.cell = size, max_steps, image_px, cell
         self.step_penalty = step_penalty
         self.progress_reward = progress_reward
+        self.success_color = success_color
         self.offset = (image_px - cell * size) // 2
         self.observation_space = gym.spaces.Dict(
             {"image": gym.spaces.Box(0, 255, (image_px, image_px, 3), np.uint8)}
@@ -57,7 +66,9 @@ class PixelGoalGrid(gym.Env):
         img = np.full((self.image_px, self.image_px, 3), 30, np.uint8)
         o, c = self.offset, self.cell
         img[o : o + c * self.size, o : o + c * self.size] = 60
-        for (r, col), color in ((self.goal, (40, 220, 40)), (self.agent, (240, 240, 240))):
+        reached = bool((self.agent == self.goal).all())
+        agent_color = (240, 220, 40) if (reached and self.success_color) else (240, 240, 240)
+        for (r, col), color in ((self.goal, (40, 220, 40)), (self.agent, agent_color)):
             img[o + r * c : o + (r + 1) * c, o + col * c : o + (col + 1) * c] = color
         return img
 
@@ -88,3 +99,9 @@ def register() -> None:
         gym.register(ENV_ID, entry_point=PixelGoalGrid)
     if DENSE_ENV_ID not in gym.registry:
         gym.register(DENSE_ENV_ID, entry_point=PixelGoalGrid, kwargs={"progress_reward": 0.1})
+    if ENV_ID_V1 not in gym.registry:
+        gym.register(ENV_ID_V1, entry_point=PixelGoalGrid, kwargs={"success_color": True})
+    if DENSE_ENV_ID_V1 not in gym.registry:
+        gym.register(
+            DENSE_ENV_ID_V1, entry_point=PixelGoalGrid, kwargs={"progress_reward": 0.1, "success_color": True}
+        )
