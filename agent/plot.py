@@ -44,8 +44,21 @@ def plot_runs(logdirs: list[str], out: str, threshold: float | None = None, titl
         if "random" in label:
             ax.axhline(float(np.mean(y)), color="gray", ls="--", label=f"{label} (mean {np.mean(y):.2f})")
         else:
-            (line,) = ax.plot(x, smooth(y), label=label)
+            (line,) = ax.plot(x, smooth(y), label=f"{label} (smoothed over 5 points)")
             ax.plot(x, y, color=line.get_color(), alpha=0.25, lw=0.8)
+            for ev in sorted(Path(d).glob("eval*.json")):  # written by `avsn-train agent --eval`
+                rec = json.loads(ev.read_text())
+                step = rec.get("env_steps", x[-1])
+                name = f"{label}: eval of checkpoint, {rec['episodes']} episodes (mean {rec['mean']:.1f})"
+                ax.errorbar(
+                    [step],
+                    [rec["mean"]],
+                    yerr=[rec["std"]],
+                    fmt="*",
+                    ms=11,
+                    color=line.get_color(),
+                    label=name,
+                )
     if threshold is not None:
         ax.axhline(threshold, color="red", ls=":", label=f"success threshold {threshold:g}")
     ax.set_xlabel("environment steps")
