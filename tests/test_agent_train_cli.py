@@ -45,7 +45,7 @@ def test_dense_variant_adds_the_progress_term():
 def test_cli_trains_resumes_and_plots(tmp_path):
     logdir = tmp_path / "grid"
     args = [
-        "agent", "--env", "avsn-agent/PixelGoalGrid-v0", "--preset", "tiny",
+        "agent", "--env", "avsn-agent/PixelGoalGrid-v1", "--preset", "tiny",
         "--set", "enc.mults=[2,4]", "--set", "dec.mults=[2,4]",
         "--envs", "2", "--prefill", "16", "--train-ratio", "8", "--log-every", "16",
         "--replay-size", "2000", "--logdir", str(logdir), "--no-progress",
@@ -59,7 +59,7 @@ def test_cli_trains_resumes_and_plots(tmp_path):
     from avsn.agent.evaluate import evaluate
 
     returns = evaluate(
-        str(logdir / "checkpoint.pt"), "avsn-agent/PixelGoalGrid-v0", episodes=2, progress=False
+        str(logdir / "checkpoint.pt"), "avsn-agent/PixelGoalGrid-v1", episodes=2, progress=False
     )
     assert len(returns) == 2 and all(-0.02 * 40 - 1e-9 <= r <= 1.0 for r in returns)
     out = tmp_path / "curve.png"
