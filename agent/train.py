@@ -27,7 +27,7 @@ log = logging.getLogger("avsn.agent")
 def build_parser() -> argparse.ArgumentParser:
     d = TrainConfig()
     p = argparse.ArgumentParser(prog="avsn-train agent", description=__doc__.split("\n\n")[0])
-    p.add_argument("--env", default=d.env, help="gymnasium id (also avsn-agent/PixelGoalGrid-v0)")
+    p.add_argument("--env", default=d.env, help="gymnasium id (or avsn-agent/PixelGoalGrid[Dense]-v1)")
     p.add_argument("--steps", type=int, default=d.steps, help="total environment steps")
     p.add_argument("--envs", type=int, default=d.envs, help="parallel environments (gymnasium.vector)")
     p.add_argument("--train-ratio", type=float, default=d.train_ratio, help="replayed steps per env step")
