@@ -68,14 +68,17 @@ def main(argv: list[str] | None = None) -> int:
         print(args.out)
         return 0
     if args.eval:
+        import torch
+
         from .evaluate import evaluate, summary
 
+        counters = torch.load(args.eval, map_location="cpu", weights_only=False)["counters"]
         returns = evaluate(
             args.eval, args.env, args.episodes, greedy=args.greedy, progress=not args.no_progress
         )
-        print(
-            json.dumps({"checkpoint": args.eval, "env": args.env, "greedy": args.greedy, **summary(returns)})
-        )
+        rec = {"checkpoint": args.eval, "env": args.env, "greedy": args.greedy, **summary(returns)}
+        rec.update(env_steps=counters["env_steps"], grad_steps=counters["grad_steps"])
+        print(json.dumps(rec))
         return 0
     tcfg = TrainConfig(
         env=args.env,
