@@ -96,6 +96,12 @@ def _convert(value: Any, tp: Any, path: str, source: str) -> Any:
             raise ConfigError(path, f"expected an integer, got {value!r}", source)
         return value
     if tp is float:
+        if isinstance(value, str):
+            # YAML 1.1 (PyYAML) reads "1e-4" as a string; only "1.0e-4" is a float to it
+            try:
+                return float(value)
+            except ValueError:
+                raise ConfigError(path, f"expected a number, got {value!r}", source) from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(path, f"expected a number, got {value!r}", source)
         return float(value)

@@ -3,6 +3,7 @@
 import math
 
 import pytest
+
 from avsn.agent import action_codec as codec
 
 

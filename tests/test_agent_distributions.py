@@ -4,6 +4,7 @@ import math
 
 import pytest
 import torch
+
 from avsn.agent.distributions import Categorical, TwoHot, symexp_bins, twohot_encode
 from avsn.agent.nets import symexp, symlog
 from avsn.agent.returns import kl_free_bits

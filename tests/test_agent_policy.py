@@ -4,6 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+
 from avsn.agent import action_codec as codec
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from avsn.agent.replay import Replay, ReplayError
 from avsn.agent.spaces import ObsKey
 

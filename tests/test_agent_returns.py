@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+
 from avsn.agent.returns import PercentileNormalizer, lambda_return
 
 

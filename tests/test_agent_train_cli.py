@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 import torch
+
 from avsn.agent import train
 from avsn.agent.gridworld import PixelGoalGrid
-
 from avsn.train_cli import main as avsn_train
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+
 from avsn.agent.trainer import Ratio, TrainConfig, Trainer
 
 

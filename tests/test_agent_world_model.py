@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.spaces import ObsKey

@@ -56,6 +56,14 @@ def test_errors_name_the_key(data, path):
     assert path in str(e.value)
 
 
+def test_exponent_without_dot_is_a_float_not_a_string():
+    # PyYAML reads 1e-4 as the string "1e-4"; a float field must still take it
+    cfg = override(from_dict(Outer, {"name": "a"}), ["inner.rate_hz=1e-4"])
+    assert cfg.inner.rate_hz == 1e-4
+    with pytest.raises(ConfigError, match="expected a number"):
+        from_dict(Outer, {"name": "a", "inner": {"rate_hz": "1e-4x"}})
+
+
 def test_post_init_validation_becomes_config_error():
     with pytest.raises(ConfigError, match="name must not be empty"):
         from_dict(Outer, {"name": ""})

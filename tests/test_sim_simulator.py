@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import subprocess
 import sys
@@ -112,16 +111,19 @@ def test_several_worlds_in_one_process_are_independent():
 
 
 def test_one_world_stays_under_300_mb():
+    # VmHWM, not getrusage's ru_maxrss: Linux carries ru_maxrss across fork + exec, so a child of
+    # a pytest process that has loaded torch would report the parent's size
     code = (
-        "import json, resource\n"
+        "import re\n"
         "from avsn.sim.simulator import Simulator\n"
         "sim = Simulator('construction', windows=(2, 3), fisheye=True)\n"
         "sim.reset(0)\n"
         "for _ in range(20): sim.step(0.5, 0.2)\n"
-        "print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))\n"
+        "status = open('/proc/self/status').read()\n"
+        "print(re.search(r'VmHWM:\\s+(\\d+) kB', status).group(1))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    rss_mb = json.loads(out.stdout.strip().splitlines()[-1]) / 1024
+    rss_mb = int(out.stdout.strip().splitlines()[-1]) / 1024
     assert rss_mb < 300, f"peak RSS {rss_mb:.0f} MB"
 
 

@@ -13,12 +13,12 @@ import sys
 
 import numpy as np
 import torch
+
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import DreamerConfig
 from avsn.agent.optim import LaProp
 from avsn.agent.replay import Replay
 from avsn.agent.spaces import ObsKey
-
 from avsn.config import from_dict
 
 torch.set_num_threads(1)

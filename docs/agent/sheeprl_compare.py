@@ -24,10 +24,6 @@ import hydra
 import numpy as np
 import sheeprl
 import torch
-from avsn.agent.bench import cartpole_space, random_batch
-from avsn.agent.dreamer import Dreamer
-from avsn.agent.dreamer_config import make_config
-from avsn.agent.spaces import obs_spec
 from hydra import compose, initialize_config_dir
 from lightning import Fabric
 from omegaconf import OmegaConf
@@ -35,6 +31,11 @@ from sheeprl.algos.dreamer_v3_5.agent import build_agent
 from sheeprl.algos.dreamer_v3_5.dreamer_v3_5 import train
 from sheeprl.algos.dreamer_v3_5.utils import Moments
 from sheeprl.utils.utils import dotdict
+
+from avsn.agent.bench import cartpole_space, random_batch
+from avsn.agent.dreamer import Dreamer
+from avsn.agent.dreamer_config import make_config
+from avsn.agent.spaces import obs_spec
 
 torch.set_num_threads(1)
 overrides = [
