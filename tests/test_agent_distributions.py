@@ -10,15 +10,6 @@ from avsn.agent.nets import symexp, symlog
 from avsn.agent.returns import kl_free_bits
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def test_symlog_symexp_are_inverse_and_match_hand_values():
     x = torch.tensor([-1e6, -123.4, -1.0, -1e-3, 0.0, 1e-3, 0.5, 7.0, 3e4], dtype=torch.float64)
     torch.testing.assert_close(symexp(symlog(x)), x, rtol=1e-12, atol=0)

@@ -6,15 +6,6 @@ import torch
 from avsn.agent.optim import LaProp
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def test_first_laprop_step_is_lr_times_sign_of_gradient():
     p = torch.nn.Parameter(torch.tensor([10.0, -10.0, 10.0]))
     opt = LaProp([p], lr=0.1, agc=0.0, warmup=0)

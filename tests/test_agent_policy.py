@@ -13,15 +13,6 @@ from avsn.agent.policy import Command, PolicyNotFound, available_policies, load_
 from avsn.agent.spaces import obs_spec
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def test_registry_knows_dreamer_and_random_and_rejects_unknown_names():
     assert {"dreamer", "random"} <= set(available_policies())
     with pytest.raises(PolicyNotFound, match="nav9"):

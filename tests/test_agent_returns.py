@@ -6,15 +6,6 @@ import torch
 from avsn.agent.returns import PercentileNormalizer, lambda_return
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def test_lambda_return_hand_example():
     # T = 4 states, rewards arrive with states 1..3; no terminal, no cut.
     rew = torch.tensor([[0.0, 1.0, 2.0, 3.0]])

@@ -1,21 +1,11 @@
 """A tiny world model overfits a tiny replay; a full update runs on dict observations with images."""
 
 import numpy as np
-import pytest
 import torch
 
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.spaces import ObsKey
-
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One intra-op thread: on this shared 2-core machine two threads run ~40x slower under load."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def tiny_batch(b=4, t=8):
