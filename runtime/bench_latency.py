@@ -139,6 +139,24 @@ class BytesEnd:
         HDR.pack_into(self.buf, 0, k, t0)
         return self.buf
 
+    # a transport supplies only how bytes go out and come in
+    def _put(self, msg):
+        raise NotImplementedError
+
+    def _get(self):
+        raise NotImplementedError
+
+    def send(self, k, t0, payload=None):
+        self._put(self._stamp(k, t0) if payload is None else payload)
+
+    def recv(self):
+        msg = self._get()
+        k, t0 = HDR.unpack_from(msg, 0)
+        return k, t0, msg
+
+    def close(self, owner):
+        pass
+
 
 class QueueEnd(BytesEnd):
     def __init__(self, cfg, side):
@@ -146,16 +164,11 @@ class QueueEnd(BytesEnd):
         q_ping, q_pong = cfg["objs"]
         self.tx, self.rx = (q_ping, q_pong) if side == "A" else (q_pong, q_ping)
 
-    def send(self, k, t0, payload=None):
-        self.tx.put(self._stamp(k, t0) if payload is None else payload)
+    def _put(self, msg):
+        self.tx.put(msg)
 
-    def recv(self):
-        msg = self.rx.get()
-        k, t0 = HDR.unpack_from(msg, 0)
-        return k, t0, msg
-
-    def close(self, owner):
-        pass
+    def _get(self):
+        return self.rx.get()
 
 
 class PipeEnd(BytesEnd):
@@ -163,16 +176,11 @@ class PipeEnd(BytesEnd):
         super().__init__(cfg)
         self.conn = cfg["objs"][0 if side == "A" else 1]
 
-    def send(self, k, t0, payload=None):
-        self.conn.send_bytes(self._stamp(k, t0) if payload is None else payload)
+    def _put(self, msg):
+        self.conn.send_bytes(msg)
 
-    def recv(self):
-        msg = self.conn.recv_bytes()
-        k, t0 = HDR.unpack_from(msg, 0)
-        return k, t0, msg
-
-    def close(self, owner):
-        pass
+    def _get(self):
+        return self.conn.recv_bytes()
 
 
 class ZmqEnd(BytesEnd):
@@ -185,13 +193,11 @@ class ZmqEnd(BytesEnd):
         (self.sock.bind if side == "A" else self.sock.connect)(cfg["endpoint"])
         self.big = cfg["nbytes"] > 65536  # zero-copy send only pays off for large messages
 
-    def send(self, k, t0, payload=None):
-        self.sock.send(self._stamp(k, t0) if payload is None else payload, copy=not self.big)
+    def _put(self, msg):
+        self.sock.send(msg, copy=not self.big)
 
-    def recv(self):
-        msg = self.sock.recv(copy=True)
-        k, t0 = HDR.unpack_from(msg, 0)
-        return k, t0, msg
+    def _get(self):
+        return self.sock.recv(copy=True)
 
     def close(self, owner):
         self.sock.close(linger=0)
