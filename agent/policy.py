@@ -12,6 +12,20 @@ same way in the ``rl`` role, the environments and the evaluation runner:
     policy.reset(); cmd = policy.act(observation)
 
 Other parts register their policies with :func:`register_policy` (e.g. the Nav2-like baseline).
+
+What a policy may read (its ``inputs``) is one flat mapping, built the same way everywhere:
+
+- the paper's observation keys (section 3.4): ``fused_image`` uint8 [96,96,3], ``heat_vector``
+  float32 [192], ``vis_window`` int (0..4), ``imu`` float32 [3], ``target`` float32 [2],
+  ``velocities`` float32 [2];
+- the sensor keys of :data:`SENSOR_KEYS`: ``lidar_m`` float32 [306] (beam k at azimuth
+  -pi + k 2pi/306 in the robot frame), ``pose`` float64 [6] (x_m, y_m, z_m, roll, pitch, yaw;
+  localization is given, as Nav2 would have from AMCL), ``goal_xy`` float32 [2] (world frame),
+  ``sim_time_s`` float.
+
+In one process, :func:`policy_inputs` merges an environment's observation with its
+``info["sensors"]``; the ``rl`` role fills the same keys from ``r1_observation``, ``lidar_scan``
+and ``robot_state``.
 """
 
 from __future__ import annotations
@@ -24,6 +38,18 @@ from typing import Any
 import numpy as np
 
 from . import action_codec as codec
+
+OBSERVATION_KEYS = ("fused_image", "heat_vector", "vis_window", "imu", "target", "velocities")
+SENSOR_KEYS = ("lidar_m", "pose", "goal_xy", "sim_time_s")
+
+
+def policy_inputs(observation: Mapping[str, Any], info: Mapping[str, Any]) -> dict[str, Any]:
+    """The mapping a policy's ``act`` reads, from an environment's observation and ``info``."""
+    sensors = info.get("sensors", {})
+    clash = set(observation) & set(sensors)
+    if clash:
+        raise KeyError(f"policy inputs: keys {sorted(clash)} are both in the observation and info['sensors']")
+    return {**observation, **sensors}
 
 
 @dataclass(frozen=True)
