@@ -152,7 +152,26 @@ class Scene:
         """``files_dir`` receives the generated terrain texture (and, for EGL, the terrain OBJ)."""
         self.client = client
         self.layout = layout
-        c = client
+        # Creation order is drawing order. TinyRenderer z-tests a fragment before shading it, so
+        # bodies that are usually nearer the camera go first: the rover (always in the lower rows),
+        # the pedestrians, the obstacles (which stand on the terrain and hide it), the terrain, and
+        # last the boundary walls (always the farthest). The image is the same; the render is a few
+        # percent faster than terrain-first (docs/benchmarks.md has TinyRenderer's cost model).
+        self._add_rover(rover_cfg)
+        self._add_pedestrians(n_pedestrians, seed)
+        self._add_obstacles()
+        self._add_terrain(seed, files_dir, egl)
+        self._add_walls()
+        # segmentation uid -> person id (1-based), 0 elsewhere; index uid + 1 so that -1 (sky) maps to 0
+        max_uid = max(
+            [self.terrain_id, self.rover_id, *self.obstacle_ids, *self.wall_ids, *self.pedestrian_ids]
+        )
+        self.person_lut = np.zeros(max_uid + 3, dtype=np.uint8)
+        for k, uid in enumerate(self.pedestrian_ids):
+            self.person_lut[uid + 1] = k + 1
+
+    def _add_terrain(self, seed: int, files_dir: str, egl: bool) -> None:
+        c, layout = self.client, self.layout
         verts, tris = layout.terrain.mesh()
         col = p.createCollisionShape(
             p.GEOM_MESH,
@@ -185,8 +204,11 @@ class Scene:
             cv2.imwrite(str(png), ground_texture(tcfg.color, tex_rng)[..., ::-1])
             texture = p.loadTexture(str(png), physicsClientId=c)
             p.changeVisualShape(self.terrain_id, -1, textureUniqueId=texture, physicsClientId=c)
+
+    def _add_obstacles(self) -> None:
+        c = self.client
         self.obstacle_ids = []
-        for ob in layout.obstacles:
+        for ob in self.layout.obstacles:
             half_z = (ob.height + 0.1) / 2
             if ob.kind == "rock":  # the dome itself, so the LiDAR sees its curved flank
                 dome = ob.parts[0]
@@ -220,6 +242,9 @@ class Scene:
                 physicsClientId=c,
             )
             self.obstacle_ids.append(body)
+
+    def _add_walls(self) -> None:
+        c, layout = self.client, self.layout
         self.wall_ids = []
         wall_h = layout.config.boundary_wall_height_m
         for rect in layout.rects[:4]:
@@ -237,6 +262,9 @@ class Scene:
                 physicsClientId=c,
             )
             self.wall_ids.append(body)
+
+    def _add_rover(self, rover_cfg: RoverConfig) -> None:
+        c = self.client
         self.rover_id = p.createMultiBody(
             0,
             p.createCollisionShape(
@@ -249,7 +277,10 @@ class Scene:
             physicsClientId=c,
         )
         p.setCollisionFilterGroupMask(self.rover_id, -1, GROUP_ROVER, 0, physicsClientId=c)
-        ped_cfg = layout.config.pedestrians
+
+    def _add_pedestrians(self, n_pedestrians: int, seed: int) -> None:
+        c = self.client
+        ped_cfg = self.layout.config.pedestrians
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xFACE]))
         self.pedestrian_ids = []
         for _ in range(n_pedestrians):
@@ -267,11 +298,6 @@ class Scene:
                 physicsClientId=c,
             )
             self.pedestrian_ids.append(body)
-        # segmentation uid -> person id (1-based), 0 elsewhere; index uid + 1 so that -1 (sky) maps to 0
-        max_uid = max([self.rover_id, *self.pedestrian_ids]) + 2
-        self.person_lut = np.zeros(max_uid + 1, dtype=np.uint8)
-        for k, uid in enumerate(self.pedestrian_ids):
-            self.person_lut[uid + 1] = k + 1
 
     def set_rover_pose(self, x, y, z, roll, pitch, yaw) -> None:
         quat = p.getQuaternionFromEuler([roll, pitch, yaw])
