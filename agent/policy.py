@@ -144,3 +144,10 @@ def _load_dreamer(**kwargs) -> Policy:
     from .dreamer_policy import DreamerPolicy
 
     return DreamerPolicy(**kwargs)
+
+
+@register_policy("goal_seek_scan")
+def _load_goal_seek_scan(**kwargs) -> Policy:
+    from .scripted import GoalSeekScanPolicy
+
+    return GoalSeekScanPolicy(**kwargs)

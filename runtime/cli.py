@@ -41,7 +41,7 @@ def _setup_logging(tag: str, level: int) -> None:
 def _supervisor_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="avsn-supervisor", description="Run and inspect AVSN runs.")
     sub = p.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("start", help="start a run (default: the benchmark graph) and supervise it")
+    s = sub.add_parser("start", help="start a run (default: the AVSN pipeline) and supervise it")
     s.add_argument("--config", help=f"run config YAML (default: {default_run_config_path().name}, packaged)")
     s.add_argument("--run-id", help="run id (default: date-time-pid)")
     s.add_argument("--duration", type=float, help="stop cleanly after this many seconds")

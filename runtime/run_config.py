@@ -65,8 +65,8 @@ class RunConfig:
 
 
 def default_run_config_path() -> Path:
-    """The packaged default run config (the benchmark graph until the sim graph lands)."""
-    return Path(str(resources.files("avsn.runtime") / "run_bench_graph.yaml"))
+    """The packaged default run config: the AVSN pipeline (sim, frame_acquisition, fusion, rl)."""
+    return Path(str(resources.files("avsn.runtime") / "run_avsn.yaml"))
 
 
 def load_run_config(path: str | Path | None) -> RunConfig:

@@ -99,6 +99,7 @@ blocks:
       imu: {dtype: float32, shape: [3]}
       target: {dtype: float32, shape: [2]}
       velocities: {dtype: float32, shape: [2]}
+      inputs_fresh: {dtype: uint8, shape: [], doc: "bit 0 fisheye_frame, 1 robot_state, 2 attention_heatmap, 3 r1_action (fresh when fused)"}
 
   r1_action:
     writer: rl

@@ -17,6 +17,12 @@ from .role import STATE_NAMES
 SUPERVISOR_STATES = ["pending", "running", "backoff", "external", "stopped", "failed"]
 
 
+def role_label(role: dict) -> str:
+    """The role's name, with the policy it runs when it has one (``rl (policy goal_seek_scan)``)."""
+    policy = role.get("policy")
+    return f"{role['name']} (policy {policy})" if policy else role["name"]
+
+
 class StatusView:
     """Attached read handles on every block of a run, and the rates between two samples."""
 
@@ -42,17 +48,17 @@ class StatusView:
         csnap = control.read() if control else None
         lines = [header] if header else []
         lines.append(
-            f"{'ROLE':<22}{'STATE':<10}{'PID':>8}{'RATE_HZ':>9}{'P50_MS':>8}{'P99_MS':>8}"
+            f"{'ROLE':<30}{'STATE':<10}{'PID':>8}{'RATE_HZ':>9}{'P50_MS':>8}{'P99_MS':>8}"
             f"{'HB_AGE_MS':>10}{'RESTARTS':>9}{'STALE':>7}{'ERR':>5}"
         )
         for r in self.roles:
-            i, name = r["index"], r["name"]
+            i, name, label = r["index"], r["name"], role_label(r)
             sup_state = SUPERVISOR_STATES[int(csnap.data["role_state"][i])] if csnap else "?"
             restarts = int(csnap.data["role_restarts"][i]) if csnap else 0
             st = self.blocks.get(f"status_{name}")
             snap = st.read() if st else None
             if snap is None:
-                lines.append(f"{name:<22}{sup_state:<10}{'-':>8}")
+                lines.append(f"{label:<30}{sup_state:<10}{'-':>8}")
                 continue
             d = snap.data
             state = STATE_NAMES[int(d["state"])] if 0 <= int(d["state"]) < len(STATE_NAMES) else "?"
@@ -60,7 +66,7 @@ class StatusView:
                 state = sup_state
             hb_ms = (now_ns - int(d["heartbeat_ns"])) * 1e-6
             lines.append(
-                f"{name:<22}{state:<10}{int(d['pid']):>8}{float(d['loop_rate_hz']):>9.1f}"
+                f"{label:<30}{state:<10}{int(d['pid']):>8}{float(d['loop_rate_hz']):>9.1f}"
                 f"{float(d['loop_p50_ms']):>8.2f}{float(d['loop_p99_ms']):>8.2f}{hb_ms:>10.0f}"
                 f"{restarts:>9}{int(d['stale_inputs']):>7}{int(d['errors']):>5}"
             )

@@ -218,6 +218,7 @@ class Supervisor:
                     "index": c.index,
                     "external": c.external,
                     "log": str(c.log_path),
+                    "policy": c.config.params.get("policy"),  # the status table names who drives
                 }
                 for c in self.children
             ],
@@ -312,7 +313,12 @@ class Supervisor:
         try:
             self.start()
             view = StatusView(
-                self.run_id, self.layout, [{"name": c.name, "index": c.index} for c in self.children]
+                self.run_id,
+                self.layout,
+                [
+                    {"name": c.name, "index": c.index, "policy": c.config.params.get("policy")}
+                    for c in self.children
+                ],
             )
             t0 = time.monotonic()
             next_show = t0 + (0.5 if self.live else 2.0)

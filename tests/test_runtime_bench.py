@@ -13,7 +13,7 @@ from avsn.runtime.shm import list_segments
 def test_payload_sizes_match_the_layout():
     specs = bl.payload_specs()
     assert specs["64B"].payload_bytes == 64
-    assert specs["r1_observation"].payload_bytes == 96 * 96 * 3 + 192 * 4 + 4 + 12 + 8 + 8
+    assert specs["r1_observation"].payload_bytes == 96 * 96 * 3 + 192 * 4 + 4 + 12 + 8 + 8 + 1
     assert specs["fisheye_frame"].payload_bytes >= 640 * 640 * (3 + 4 + 1)
     assert specs["8MiB"].payload_bytes == 8 * 2**20
 

@@ -40,6 +40,7 @@ def test_repository_layout_declares_the_whole_pipeline_with_contract_shapes():
         "imu": ("float32", (3,)),
         "target": ("float32", (2,)),
         "velocities": ("float32", (2,)),
+        "inputs_fresh": ("uint8", ()),  # fusion: which inputs were fresh (bit mask)
     }
     assert b["r1_action"].fields["answered_frame_id"].dtype == np.int64
     assert b["r1_action"].fields["pan"].dtype == np.int8
@@ -52,8 +53,8 @@ def test_repository_layout_declares_the_whole_pipeline_with_contract_shapes():
                "r1_observation": "fusion", "r1_action": "rl"}  # fmt: skip
     for name, writer in writers.items():
         assert b[name].writer == writer and b[name].max_age_ms > 0
-    # 28448 B of fields: 96*96*3 + 192*4 + 4 + 3*4 + 2*4 + 2*4
-    assert b["r1_observation"].payload_bytes == 96 * 96 * 3 + 192 * 4 + 4 + 12 + 8 + 8
+    # 28449 B of fields: 96*96*3 + 192*4 + 4 + 3*4 + 2*4 + 2*4 + 1
+    assert b["r1_observation"].payload_bytes == 96 * 96 * 3 + 192 * 4 + 4 + 12 + 8 + 8 + 1
 
 
 def _write(tmp_path, text):

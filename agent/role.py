@@ -1,0 +1,157 @@
+"""The ``rl`` runtime role: a policy (loaded by name) drives the rover from ``r1_observation``.
+
+ARCHITECTURE.md "Processes" and "Policies"; CONTRACT2.md "Policy inputs". Triggered by each
+``r1_observation``; the policy's ``act`` reads one flat mapping built exactly as
+:func:`avsn.agent.policy.policy_inputs` builds it in one process: the observation fields, plus
+``lidar_m`` (``lidar_scan.ranges_m``), ``pose``, ``goal_xy`` and ``sim_time_s`` (``robot_state``)
+when the policy's ``inputs`` name them (only those blocks are attached). The command goes to
+``r1_action`` answering the observation's frame (lockstep advances on it).
+
+Safety: when ``r1_observation`` is stale (realtime: nothing newer within its max_age_ms) or
+invalid, rl commands zero velocity and says why (``stop_reason`` 1 stale, 2 invalid); at
+shutdown it writes a last stop (3). ``record: PATH`` appends every step (frame id, the observation
+and the command) to a msgpack stream, readable with :func:`read_recording`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import msgpack
+import numpy as np
+
+from avsn.runtime.role import Role
+
+from .policy import OBSERVATION_KEYS, Command, load_policy
+
+OBSERVATION_BLOCK = "r1_observation"
+ACTION_BLOCK = "r1_action"
+# sensor key -> (block, field)
+SENSOR_FIELDS = {
+    "lidar_m": ("lidar_scan", "ranges_m"),
+    "pose": ("robot_state", "pose"),
+    "goal_xy": ("robot_state", "goal_xy"),
+    "sim_time_s": ("robot_state", "sim_time_s"),
+}
+STOP_OK, STOP_STALE, STOP_INVALID, STOP_SHUTDOWN = 0, 1, 2, 3
+
+
+class RLRoleError(ValueError):
+    """The rl role's policy needs an input that this run does not provide."""
+
+
+def encode_array(a: np.ndarray) -> dict:
+    a = np.array(a, order="C")  # (ascontiguousarray would turn a scalar into shape [1])
+    return {"dtype": a.dtype.str, "shape": list(a.shape), "data": a.tobytes()}
+
+
+def decode_array(d: dict) -> np.ndarray:
+    return np.frombuffer(d["data"], dtype=np.dtype(d["dtype"])).reshape(d["shape"]).copy()
+
+
+def read_recording(path: str | Path) -> list[dict]:
+    """The records of an rl ``record`` file: frame_id, capture_ns, observation (arrays), command."""
+    out = []
+    with open(path, "rb") as f:
+        for rec in msgpack.Unpacker(f, raw=False):
+            rec["observation"] = {k: decode_array(v) for k, v in rec["observation"].items()}
+            out.append(rec)
+    return out
+
+
+def observation_inputs(snap_data: dict) -> dict[str, Any]:
+    """r1_observation fields -> the observation keys (vis_window a Python int)."""
+    obs = {k: snap_data[k] for k in OBSERVATION_KEYS}
+    obs["vis_window"] = int(obs["vis_window"])
+    return obs
+
+
+class RLRole(Role):
+    @dataclasses.dataclass(frozen=True)
+    class Params:
+        policy: str = "goal_seek_scan"
+        policy_params: dict[str, Any] = dataclasses.field(default_factory=dict)
+        record: str | None = None  # msgpack file of every step (observation + command)
+
+    def __init__(self, ctx, params: Params):
+        super().__init__(ctx, params)
+        self.policy = load_policy(params.policy, **params.policy_params)
+        blocks = ctx.layout.blocks
+        self.trigger = OBSERVATION_BLOCK
+        self.inputs = [OBSERVATION_BLOCK]
+        self.required = {OBSERVATION_BLOCK}
+        self.outputs = [ACTION_BLOCK]
+        self.sensor_keys = [k for k in self.policy.inputs if k in SENSOR_FIELDS]
+        for key in self.sensor_keys:
+            block = SENSOR_FIELDS[key][0]
+            if block not in blocks:
+                raise RLRoleError(
+                    f"rl: policy {params.policy!r} reads {key!r} from block {block!r}, which this run lacks"
+                )
+            if block not in self.inputs:
+                self.inputs.append(block)
+                self.required.add(block)
+        unknown = [k for k in self.policy.inputs if k not in SENSOR_FIELDS and k not in OBSERVATION_KEYS]
+        if unknown:
+            raise RLRoleError(f"rl: policy {params.policy!r} reads unknown inputs {unknown}")
+        self._record = None
+
+    def setup(self) -> None:
+        self.policy.reset()
+        if self.params.record:
+            Path(self.params.record).parent.mkdir(parents=True, exist_ok=True)
+            self._record = open(self.params.record, "ab")  # noqa: SIM115 (closed in teardown)
+        self.log.info("policy %s (inputs: %s)", self.params.policy, ", ".join(self.policy.inputs) or "none")
+
+    def step(self, inputs) -> None:
+        obs = inputs[OBSERVATION_BLOCK]
+        mapping = observation_inputs(obs.data)
+        for key in self.sensor_keys:
+            block, field = SENSOR_FIELDS[key]
+            value = inputs[block].data[field]
+            mapping[key] = float(value) if key == "sim_time_s" else value
+        cmd = self.policy.act(mapping)
+        self._write(cmd, STOP_OK, obs.frame_id, obs.capture_ns)
+        if self._record is not None:
+            rec = {
+                "frame_id": int(obs.frame_id),
+                "capture_ns": int(obs.capture_ns),
+                "observation": {k: encode_array(np.asarray(obs.data[k])) for k in obs.data},
+                "command": dataclasses.asdict(cmd),
+            }
+            self._record.write(msgpack.packb(rec, use_bin_type=True))
+            self._record.flush()
+
+    def _write(self, cmd: Command | None, reason: int, frame_id: int, capture_ns: int | None = None) -> None:
+        window = self.policy.vis_window if cmd is None else cmd.vis_window
+        fields = {
+            "action_index": np.int32(-1 if cmd is None or cmd.action_index is None else cmd.action_index),
+            "linear_mps": np.float32(0.0 if cmd is None else cmd.linear_mps),
+            "angular_radps": np.float32(0.0 if cmd is None else cmd.angular_radps),
+            "vis_window": np.int32(window),
+            "pan": np.int8(0 if cmd is None else cmd.pan),
+            "stop_reason": np.int32(reason),
+            "answered_frame_id": np.int64(frame_id),
+        }
+        kwargs = {} if capture_ns is None else {"capture_ns": capture_ns}
+        self.write(ACTION_BLOCK, fields, frame_id=frame_id, **kwargs)
+
+    def on_unusable_inputs(self, inputs, missing) -> None:
+        obs = inputs.get(OBSERVATION_BLOCK)
+        reason = STOP_STALE if any(inputs.get(b) is None for b in missing) else STOP_INVALID
+        frame_id = obs.frame_id if obs is not None else self._last_answer()
+        self._write(None, reason, frame_id)
+
+    def _last_answer(self) -> int:
+        out = self.writers[ACTION_BLOCK]
+        return out.latest_meta()[2] if out.publish_count else -1
+
+    def teardown(self) -> None:
+        try:
+            if self.writers.get(ACTION_BLOCK) is not None:
+                self._write(None, STOP_SHUTDOWN, self._last_answer())
+        finally:
+            if self._record is not None:
+                self._record.close()

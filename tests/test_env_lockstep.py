@@ -1,0 +1,70 @@
+"""Lockstep: the multi-process pipeline (sim -> frame_acquisition -> fusion -> rl) and the
+in-process environment with camera="fisheye" give byte-identical observations for the same seed
+and actions. Both drive with the same seeded random policy; rl records what it saw. About 5 s."""
+
+from __future__ import annotations
+
+import numpy as np
+from runtime_helpers import Run, unique_run_id
+
+from avsn.agent.policy import OBSERVATION_KEYS, load_policy, policy_inputs
+from avsn.agent.role import read_recording
+from avsn.sim.env import AVSNEnv
+
+FRAMES = 12
+CONFIG = """
+clock: lockstep
+lockstep_tick_limit: {frames}
+roles:
+  - {{name: sim, kind: sim, heartbeat_s: 0.5, startup_timeout_s: 60, params: {{world: island, seed: 7}}}}
+  - {{name: frame_acquisition, kind: frame_acquisition, heartbeat_s: 0.5, params: {{source: sim}}}}
+  - name: fusion
+    kind: fusion
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {{detector: sim, depth: sim, lut_cache_dir: "{cache}"}}
+  - name: rl
+    kind: rl
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {{policy: random, policy_params: {{seed: 3}}, record: "{record}"}}
+"""
+
+
+def test_pipeline_and_environment_agree_byte_for_byte(tmp_path, monkeypatch):
+    monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
+    record = tmp_path / "rl.msgpack"
+    config = tmp_path / "run_lockstep.yaml"
+    config.write_text(CONFIG.format(frames=FRAMES, cache=tmp_path / "lut", record=record))
+    run = Run(tmp_path, config, unique_run_id("lock"), "--duration", "120")
+    try:
+        run.wait_manifest(timeout=30)
+        run.wait_for(
+            lambda: record.is_file() and len(read_recording(record)) >= FRAMES,
+            timeout=90,
+            what=f"{FRAMES} recorded rl steps",
+        )
+    finally:
+        run.cleanup()
+    recs = read_recording(record)[:FRAMES]
+    assert [r["frame_id"] for r in recs] == list(range(FRAMES))
+
+    env = AVSNEnv("island", camera="fisheye", lut_cache_dir=str(tmp_path / "lut"))
+    policy = load_policy("random", seed=3)
+    policy.reset()
+    try:
+        obs, info = env.reset(seed=7)
+        windows = set()
+        for k, rec in enumerate(recs):
+            got = rec["observation"]
+            for key in OBSERVATION_KEYS:
+                assert np.array_equal(np.asarray(got[key]).astype(obs[key].dtype), obs[key]), (
+                    f"frame {k}: {key} differs between the pipeline and the environment"
+                )
+            windows.add(int(obs["vis_window"]))
+            cmd = policy.act(policy_inputs(obs, info))
+            assert rec["command"]["action_index"] == cmd.action_index
+            obs, _, _, _, info = env.step_command(cmd)
+        assert len(windows) > 1, "the random policy should have panned at least once"
+    finally:
+        env.close()
