@@ -123,3 +123,39 @@ def test_goal_seek_scan_reaches_goals_in_an_empty_world():
         assert info["truth"]["goals_reached"] >= 1
     finally:
         env.close()
+
+
+def test_default_run_is_the_pipeline_driven_by_goal_seek_scan(tmp_path, monkeypatch):
+    from avsn.runtime.run_config import default_run_config_path, load_run_config
+
+    config = load_run_config(None)
+    assert [r.name for r in config.roles] == ["sim", "frame_acquisition", "fusion", "rl"]
+    assert config.roles[0].params["world"] == "inspection"
+    assert config.roles[-1].params["policy"] == "goal_seek_scan"
+
+    monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
+    run = Run(tmp_path, default_run_config_path(), unique_run_id("default"), "--duration", "60")
+    try:
+        run.wait_manifest(timeout=30)
+        state, action = run.block("robot_state"), run.block("r1_action")
+
+        def moving():
+            a, s = action.read(), state.read()
+            return (
+                a is not None
+                and int(a.data["stop_reason"]) == STOP_OK
+                and s is not None
+                and (abs(float(s.data["velocities"][0])) > 0.05 or abs(float(s.data["velocities"][1])) > 0.05)
+            )
+
+        run.wait_for(moving, timeout=60, what="the rover driven by the policy")
+        run.wait_for(
+            lambda: "rl (policy goal_seek_scan)" in run.stdout(), timeout=15, what="the status table"
+        )
+    finally:
+        run.cleanup()
+    assert " agent" not in run_stdout_lower(run)
+
+
+def run_stdout_lower(run):
+    return run.out.name and open(run.out.name).read().lower()
