@@ -152,10 +152,6 @@ def test_default_run_is_the_pipeline_driven_by_goal_seek_scan(tmp_path, monkeypa
         run.wait_for(
             lambda: "rl (policy goal_seek_scan)" in run.stdout(), timeout=15, what="the status table"
         )
+        assert "agent" not in run.stdout().lower(), "the scripted policy is never called the agent"
     finally:
         run.cleanup()
-    assert " agent" not in run_stdout_lower(run)
-
-
-def run_stdout_lower(run):
-    return run.out.name and open(run.out.name).read().lower()
