@@ -10,7 +10,7 @@ from runtime_helpers import Run, unique_run_id
 from avsn.perception.lut_bank import LutBank
 from avsn.perception.pipeline import Perception, rectified_view
 from avsn.perception.roles import FRESH_FRAME
-from avsn.perception.sources import VideoSource, to_fisheye_frame
+from avsn.perception.sources import CameraSource, SourceError, VideoSource, to_fisheye_frame
 
 CONFIG = """
 clock: realtime
@@ -46,6 +46,16 @@ def test_center_crop_and_resize_to_the_fisheye_size():
     rgb = to_fisheye_frame(img)
     assert rgb.shape == (640, 640, 3)
     assert np.all(rgb[320, 5:-5] == (255, 0, 0))
+
+
+def test_sources_that_cannot_open_say_what(tmp_path):
+    with pytest.raises(SourceError, match="no file"):
+        VideoSource(tmp_path / "missing.avi")
+    (tmp_path / "junk.avi").write_bytes(b"not a video")
+    with pytest.raises(SourceError, match="cannot open"):
+        VideoSource(tmp_path / "junk.avi")
+    with pytest.raises(SourceError, match="camera 97"):
+        CameraSource(97)
 
 
 @pytest.fixture

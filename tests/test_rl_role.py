@@ -134,6 +134,7 @@ def test_default_run_is_the_pipeline_driven_by_goal_seek_scan(tmp_path, monkeypa
     assert config.roles[-1].params["policy"] == "goal_seek_scan"
 
     monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
+    monkeypatch.setenv("AVSN_CACHE_DIR", str(tmp_path / "cache"))  # the fusion role's LUT cache
     run = Run(tmp_path, default_run_config_path(), unique_run_id("default"), "--duration", "60")
     try:
         run.wait_manifest(timeout=30)
