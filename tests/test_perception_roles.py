@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from runtime_helpers import Run, unique_run_id
 
+from avsn.perception.fusion import load_stats, quantize
 from avsn.perception.lut_bank import LutBank
 from avsn.perception.pipeline import Perception, rectified_view
 from avsn.perception.roles import FRESH_FRAME
@@ -107,3 +108,57 @@ def test_video_file_drives_fusion_end_to_end(tmp_path, monkeypatch, video):
     images = [s.data["fused_image"] for s in seen.values()]
     assert any(not np.array_equal(images[0], im) for im in images[1:]), "the square moves"
     assert all(np.ptp(im[..., 2]) == 0 for im in images), "no depth: a constant depth channel"
+
+
+HEAT_CONFIG = """
+clock: realtime
+roles:
+  - name: frame_acquisition
+    kind: frame_acquisition
+    rate_hz: 20
+    params: {{source: video, path: "{video}", loop: true}}
+  - {{name: attention_inference, kind: relay, params: {{input: fisheye_frame, output: attention_heatmap}}}}
+  - name: fusion
+    kind: fusion
+    startup_timeout_s: 60
+    params: {{lut_cache_dir: "{cache}"}}
+"""
+
+
+def test_fusion_uses_the_heatmap_only_while_it_is_fresh(tmp_path, monkeypatch, video):
+    # attention_inference is never started (--except): the test writes its block by hand
+    monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
+    config = tmp_path / "run_heat.yaml"
+    config.write_text(HEAT_CONFIG.format(video=video, cache=tmp_path / "lut"))
+    run = Run(tmp_path, config, unique_run_id("heat"), "--except", "attention_inference", "--duration", "60")
+    try:
+        run.wait_manifest(timeout=30)
+        obs, heat = run.block("r1_observation"), run.block("attention_heatmap")
+        heatmap = np.zeros((96, 96), np.float32)
+        heatmap[30:40, 60:62] = 0.5  # rows 30..39, columns 60..61
+
+        def write_heat():
+            heat.write({"heatmap": heatmap, "density": np.zeros(192, np.float32)})
+
+        write_heat()
+        fresh = run.wait_for(
+            lambda: (s := obs.read()) is not None and int(s.data["inputs_fresh"]) & 4 and s,
+            timeout=30,
+            what="an observation with a fresh heatmap",
+        )
+        v = fresh.data["heat_vector"]
+        assert v[60] == pytest.approx(5.0) and v[61] == pytest.approx(5.0) and v[59] == 0.0  # 10 rows x 0.5
+        assert v[96 + 30] == pytest.approx(1.0) and v[96 + 40] == 0.0  # 2 columns x 0.5
+        # the center window is selected: the heatmap also shows in channel 1 (edges) by maximum
+        stats = load_stats()
+        floor = quantize(np.float32((0.5 - stats.mean[1]) / stats.std[1]))
+        assert np.all(fresh.data["fused_image"][30:40, 60:62, 1] >= floor)
+        # stop writing: after attention_heatmap's max_age_ms (1 s) fusion goes back to zeros
+        stale = run.wait_for(
+            lambda: (s := obs.read()) is not None and not int(s.data["inputs_fresh"]) & 4 and s,
+            timeout=10,
+            what="an observation without the stale heatmap",
+        )
+        assert np.all(stale.data["heat_vector"] == 0.0)
+    finally:
+        run.cleanup()
