@@ -5,14 +5,19 @@ Paper sections 3.3.3, 3.3.4 and 3.4. The pieces, each usable on its own:
 - :mod:`~avsn.perception.lut_bank`: the equidistant fisheye model and the five-window remap LUT
   bank (cv2 fixed-point maps, cached on disk);
 - :mod:`~avsn.perception.detectors`: person detectors behind one interface (``sim``, ``hog``,
-  ``onnx-yolo``);
-- :mod:`~avsn.perception.depth`: depth behind one interface (``sim``, ``onnx``, ``none``);
+  ``onnx-yolo`` in :mod:`~avsn.perception.onnx_yolo`);
+- :mod:`~avsn.perception.depth`: depth behind one interface (``sim``, ``none``, ``onnx`` in
+  :mod:`~avsn.perception.onnx_depth`);
+- :mod:`~avsn.perception.heat`: the heat source (``none``; ``attention`` arrives with issue 7);
 - :mod:`~avsn.perception.edges`: the Sobel edge magnitude;
 - :mod:`~avsn.perception.fusion`: the fused 96x96x3 image, its normalization statistics, the
   192-D heat vector;
 - :mod:`~avsn.perception.pipeline`: the per-frame function the gymnasium environment and the
   ``fusion`` role both call;
-- :mod:`~avsn.perception.roles`: the ``frame_acquisition`` and ``fusion`` runtime roles.
+- :mod:`~avsn.perception.roles`: the ``frame_acquisition`` and ``fusion`` runtime roles, with the
+  video-file and camera sources of :mod:`~avsn.perception.sources`;
+- commands: ``python -m avsn.perception.stats`` (fusion statistics), ``python -m
+  avsn.perception.bench`` (speed).
 
 Nothing here imports pybullet: the camera numbers come from the pure-numpy
 :mod:`avsn.sim.camera_model`.
