@@ -138,6 +138,7 @@ class AVSNEnv(gym.Env):
         self.episode_seed: int | None = None
         self._episode_base = 0
         self._last_view: WindowView | None = None
+        self.last_percept = None
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -211,6 +212,7 @@ class AVSNEnv(gym.Env):
         view = self._view(result)
         self._last_view = view
         percept = self.perception.perceive(view, self.vis_window, heatmap=None)
+        self.last_percept = percept  # detections and raw channels of the latest frame (inspection, tools)
         p = result.proprio
         return observation(percept.fused_image, percept.heat_vector, self.vis_window, p.imu, p.target,
                            p.velocities)  # fmt: skip

@@ -134,3 +134,15 @@ def test_async_vector_env_with_two_envs():
         assert not np.array_equal(obs["fused_image"][0], obs["fused_image"][1])
     finally:
         vec.close()
+
+
+def test_render_returns_the_selected_window():
+    e = AVSNEnv("construction", render_mode="rgb_array", fast_window_px=160)
+    try:
+        e.reset(seed=0)
+        e.step(codec.encode(1, 6, codec.PAN_RIGHT))
+        frame = e.render()
+        assert frame.shape == (160, 160, 3) and frame.dtype == np.uint8 and frame.std() > 1
+    finally:
+        e.close()
+        e.close()  # closing twice is harmless

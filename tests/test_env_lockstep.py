@@ -16,7 +16,7 @@ CONFIG = """
 clock: lockstep
 lockstep_tick_limit: {frames}
 roles:
-  - {{name: sim, kind: sim, heartbeat_s: 0.5, startup_timeout_s: 60, params: {{world: island, seed: 7}}}}
+  - {{name: sim, kind: sim, heartbeat_s: 0.5, startup_timeout_s: 60, params: {{world: island, seed: 1}}}}
   - {{name: frame_acquisition, kind: frame_acquisition, heartbeat_s: 0.5, params: {{source: sim}}}}
   - name: fusion
     kind: fusion
@@ -53,8 +53,8 @@ def test_pipeline_and_environment_agree_byte_for_byte(tmp_path, monkeypatch):
     policy = load_policy("random", seed=3)
     policy.reset()
     try:
-        obs, info = env.reset(seed=7)
-        windows = set()
+        obs, info = env.reset(seed=1)
+        windows, people = set(), 0
         for k, rec in enumerate(recs):
             got = rec["observation"]
             for key in OBSERVATION_KEYS:
@@ -62,9 +62,11 @@ def test_pipeline_and_environment_agree_byte_for_byte(tmp_path, monkeypatch):
                     f"frame {k}: {key} differs between the pipeline and the environment"
                 )
             windows.add(int(obs["vis_window"]))
+            people += len(env.last_percept.detections)
             cmd = policy.act(policy_inputs(obs, info))
             assert rec["command"]["action_index"] == cmd.action_index
             obs, _, _, _, info = env.step_command(cmd)
         assert len(windows) > 1, "the random policy should have panned at least once"
+        assert people > 0, "pedestrians should have been detected (boxes in the fused images)"
     finally:
         env.close()
