@@ -103,3 +103,22 @@ def test_corrupt_cache_is_rebuilt(tmp_path):
 def test_bad_window_index_names_the_range(bank):
     with pytest.raises(ValueError, match=r"0\.\.4"):
         bank.rectify_rgb(np.zeros((640, 640, 3), np.uint8), 5)
+
+
+def test_rectified_fisheye_windows_match_the_directly_rendered_ones(bank):
+    from avsn.perception.pipeline import rectified_view
+    from avsn.sim.simulator import Simulator
+
+    with Simulator("inspection", windows=tuple(range(5)), fisheye=True, window_size_px=160) as sim:
+        r = sim.reset(seed=2)
+        fe = r.frame.fisheye
+        for k in range(5):
+            direct = r.frame.windows[k]
+            rect = rectified_view(bank, fe.rgb, fe.depth_m, fe.person_id, k)
+            valid = rect.depth_m > 0  # inside the fisheye's image circle
+            diff = np.abs(rect.rgb.astype(int) - direct.rgb.astype(int))[valid].mean()
+            mirrored = np.abs(rect.rgb.astype(int) - direct.rgb[:, ::-1].astype(int))[valid].mean()
+            assert diff < 8, f"window {k}: mean rgb difference {diff:.1f}"
+            assert diff < 0.5 * mirrored, f"window {k}: no better than the mirrored window"
+            rel = np.abs(rect.depth_m - direct.depth_m)[valid] / direct.depth_m[valid]
+            assert np.median(rel) < 0.02, f"window {k}: z-depth off by {np.median(rel):.3f} (median)"
