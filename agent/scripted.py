@@ -5,12 +5,20 @@ Not the AVSN agent and not a baseline of the paper: the documented stand-in that
 and a sanity check of the whole pipeline. It acts inside the paper's Discrete(180) space, through
 :mod:`avsn.agent.action_codec` like any agent would.
 
-Movement, each step:
-- heading: the codec's heading offset (-pi + k pi/6) nearest to the goal's relative azimuth;
-- speed: 0 (turn in place) when the goal is more than ``turn_in_place_deg`` off the nose, 0.2 m/s
-  beyond ``slow_turn_deg``, else 0.7 m/s, or 0.35 m/s within ``slow_radius_m`` of the goal;
-- safety: when the LiDAR sees something closer than ``stop_range_m`` within +-30 deg of the nose,
-  the speed is 0 and the heading turns +-90 deg toward the side with more room.
+Movement, each step (steering on the 306-beam LiDAR, robot frame):
+- for each of the codec's 12 heading offsets (-pi + k pi/6), the free distance along it: the
+  nearest LiDAR return inside a corridor ``corridor_m`` wide around that direction (the rover is
+  0.43 m wide); a heading is free when that distance is at least ``clear_m`` (or beyond the goal,
+  when the goal is nearer);
+- heading: the free offset closest to the goal's relative azimuth (none free: the most open one);
+- speed: 0 (turn in place) when that heading is more than ``turn_in_place_deg`` off the nose or
+  the corridor straight ahead is blocked within ``stop_range_m``; 0.2 m/s beyond
+  ``slow_turn_deg``; else 0.7 m/s, or 0.35 m/s within ``slow_radius_m`` of the goal or of the
+  nearest return straight ahead;
+- stuck: after ``stuck_steps`` steps commanded forward while the wheel odometry reads under
+  0.05 m/s (an obstacle below or above the LiDAR plane), it backs straight up at -0.5 m/s for
+  ``stuck_steps`` steps, then aims 90 deg beside the goal on the freer side for twice as long, to
+  get around what stopped it.
 
 Gaze: the window sweeps center -> left -> far left -> left -> center -> right -> far right ->
 right -> ..., one window every ``dwell_steps`` control steps (5 = 0.5 s at 10 Hz), so every
@@ -29,18 +37,13 @@ from . import action_codec as codec
 from .policy import Command, Policy
 
 SCAN_WINDOWS = (2, 3, 4, 3, 2, 1, 0, 1)  # window indices (0 far right ... 4 far left)
-SPEED_STOP, SPEED_SLOW, SPEED_MEDIUM, SPEED_FAST = 1, 2, 3, 4  # indices into codec.SPEEDS_MPS
-
-
-def nearest_heading_index(azimuth_rad: float) -> int:
-    """The codec heading index whose offset is closest to ``azimuth_rad`` (wrapping at +-pi)."""
-    step = 2 * math.pi / codec.NUM_HEADINGS
-    return round((azimuth_rad + math.pi) / step) % codec.NUM_HEADINGS
+SPEED_REVERSE, SPEED_STOP, SPEED_SLOW, SPEED_MEDIUM, SPEED_FAST = 0, 1, 2, 3, 4  # codec.SPEEDS_MPS
+STRAIGHT = codec.NUM_HEADINGS // 2  # heading index of offset 0
 
 
 class GoalSeekScanPolicy(Policy):
     name = "goal_seek_scan"
-    inputs = ("target", "lidar_m")
+    inputs = ("target", "velocities", "lidar_m")
 
     def __init__(
         self,
@@ -49,6 +52,9 @@ class GoalSeekScanPolicy(Policy):
         slow_turn_deg: float = 30.0,
         slow_radius_m: float = 1.5,
         stop_range_m: float = 0.6,
+        clear_m: float = 1.0,
+        corridor_m: float = 0.6,
+        stuck_steps: int = 10,
     ):
         super().__init__()
         if dwell_steps < 1:
@@ -58,12 +64,19 @@ class GoalSeekScanPolicy(Policy):
         self.slow_turn_rad = math.radians(slow_turn_deg)
         self.slow_radius_m = float(slow_radius_m)
         self.stop_range_m = float(stop_range_m)
+        self.clear_m = float(clear_m)
+        self.corridor_m = float(corridor_m)
+        self.stuck_steps = int(stuck_steps)
         self.reset()
 
     def reset(self) -> None:
         super().reset()
         self.steps = 0
         self.scan_i = 0
+        self.stalled = 0  # consecutive steps commanded forward without moving
+        self.backing = 0  # steps of reversing left
+        self.detour = 0  # steps of aiming beside the goal left
+        self.side = 1  # +1 left, -1 right: the side of the detour
 
     def _pan(self) -> int:
         """Pan choice toward the next window of the sweep, once per dwell period."""
@@ -74,27 +87,50 @@ class GoalSeekScanPolicy(Policy):
         delta = SCAN_WINDOWS[self.scan_i] - self.vis_window
         return codec.PAN_LEFT if delta > 0 else codec.PAN_RIGHT if delta < 0 else codec.PAN_HOLD
 
-    def _blocked_turn(self, lidar_m: np.ndarray) -> float | None:
-        """None when the way ahead is clear, else the heading (+-pi/2) toward the roomier side."""
+    def _free_distances(self, lidar_m: np.ndarray) -> np.ndarray:
+        """[12] distance along each heading offset to the first return inside its corridor."""
         n = len(lidar_m)
-        az = -math.pi + np.arange(n) * (2 * math.pi / n)
-        ahead = np.abs(az) < math.radians(30)
-        if float(np.min(lidar_m[ahead])) >= self.stop_range_m:
-            return None
-        left = float(np.mean(lidar_m[(az > math.radians(30)) & (az < math.radians(120))]))
-        right = float(np.mean(lidar_m[(az < -math.radians(30)) & (az > -math.radians(120))]))
-        return math.pi / 2 if left >= right else -math.pi / 2
+        beams = -math.pi + np.arange(n) * (2 * math.pi / n)
+        rel = beams[None, :] - np.asarray(codec.HEADING_OFFSETS_RAD)[:, None]  # [12, n]
+        along, across = lidar_m[None, :] * np.cos(rel), np.abs(lidar_m[None, :] * np.sin(rel))
+        inside = (along > 0) & (across < self.corridor_m / 2)
+        return np.where(inside, along, np.inf).min(axis=1)
+
+    def _heading(self, free_m: np.ndarray, dist_m: float, azimuth: float) -> int:
+        """The free heading index closest to the goal azimuth (the most open one if none is free)."""
+        free = free_m >= min(self.clear_m, dist_m)
+        if not free.any():
+            return int(np.argmax(free_m))
+        offsets = np.asarray(codec.HEADING_OFFSETS_RAD)
+        to_goal = np.abs(np.angle(np.exp(1j * (offsets - azimuth))))
+        return int(np.argmin(np.where(free, to_goal, np.inf)))
 
     def act(self, inputs: Mapping[str, Any]) -> Command:
         dist_m, azimuth = (float(v) for v in np.asarray(inputs["target"]).reshape(2))
-        turn = self._blocked_turn(np.asarray(inputs["lidar_m"], np.float32))
-        if turn is not None:
-            speed_i, azimuth = SPEED_STOP, turn
-        elif abs(azimuth) > self.turn_in_place_rad:
+        free_m = self._free_distances(np.asarray(inputs["lidar_m"], np.float32))
+        pan = self._pan()
+        if self.backing:  # stuck recovery: straight back (turning could sweep a corner into it)
+            self.backing -= 1
+            self.side = 1 if free_m[STRAIGHT + 3] >= free_m[STRAIGHT - 3] else -1
+            if not self.backing:
+                self.detour = 2 * self.stuck_steps
+            return self._command(codec.encode(SPEED_REVERSE, STRAIGHT, pan))
+        if self.detour:  # then aim 90 deg beside the goal, on that side, to get around the obstacle
+            self.detour -= 1
+            azimuth += self.side * math.pi / 2
+        heading_i = self._heading(free_m, dist_m, azimuth)
+        turn = abs(codec.HEADING_OFFSETS_RAD[heading_i])
+        ahead_m = float(free_m[STRAIGHT])
+        if ahead_m < self.stop_range_m or turn > self.turn_in_place_rad:
             speed_i = SPEED_STOP
-        elif abs(azimuth) > self.slow_turn_rad:
+        elif turn > self.slow_turn_rad:
             speed_i = SPEED_SLOW
+        elif min(dist_m, ahead_m) < self.slow_radius_m:
+            speed_i = SPEED_MEDIUM
         else:
-            speed_i = SPEED_MEDIUM if dist_m < self.slow_radius_m else SPEED_FAST
-        index = codec.encode(speed_i, nearest_heading_index(azimuth), self._pan())
-        return self._command(index)
+            speed_i = SPEED_FAST
+        moving = abs(float(np.asarray(inputs["velocities"]).reshape(2)[0])) >= 0.05
+        self.stalled = self.stalled + 1 if codec.SPEEDS_MPS[speed_i] > 0 and not moving else 0
+        if self.stalled >= self.stuck_steps:
+            self.stalled, self.backing = 0, self.stuck_steps
+        return self._command(codec.encode(speed_i, heading_i, pan))

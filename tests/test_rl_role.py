@@ -15,12 +15,13 @@ from runtime_helpers import Run, unique_run_id
 from avsn.agent import action_codec as codec
 from avsn.agent.policy import available_policies, load_policy, policy_inputs
 from avsn.agent.role import STOP_INVALID, STOP_OK, STOP_STALE, RLRole, RLRoleError
-from avsn.agent.scripted import SCAN_WINDOWS, nearest_heading_index
+from avsn.agent.scripted import SCAN_WINDOWS
 from avsn.runtime.layout import load_layout
 from avsn.runtime.role import RoleContext
 from avsn.runtime.run_config import RoleConfig
 from avsn.sim.env import AVSNEnv
 
+MOVING = np.array([0.5, 0.0], np.float32)  # wheel odometry of a rover that is moving
 CONFIG = """
 clock: realtime
 roles:
@@ -84,30 +85,55 @@ def test_policy_needing_a_block_the_run_lacks_is_refused():
         RLRole(ctx, RLRole.Params(policy="goal_seek_scan"))
 
 
+def act(policy, target, lidar, velocities=MOVING):
+    cmd = policy.act({"target": np.asarray(target, np.float32), "lidar_m": lidar, "velocities": velocities})
+    return codec.decode(cmd.action_index), cmd
+
+
+AZ = -math.pi + np.arange(306) * 2 * math.pi / 306  # beam azimuths, robot frame
+CLEAR = np.full(306, 10.0, np.float32)
+
+
 def test_goal_seek_scan_steers_toward_the_goal_and_sweeps_the_windows():
     assert "goal_seek_scan" in available_policies()
     p = load_policy("goal_seek_scan", dwell_steps=2)
-    clear = np.full(306, 10.0, np.float32)
     windows = []
     for _ in range(16):
-        cmd = p.act({"target": np.array([8.0, 0.0], np.float32), "lidar_m": clear})
+        a, cmd = act(p, [8.0, 0.0], CLEAR)
         windows.append(cmd.vis_window)
-        a = codec.decode(cmd.action_index)
         assert a.speed_mps == 0.7 and a.heading_offset_rad == 0.0
     # one window every 2 steps: center, left, far left, left, center, right, far right, right, center
     assert windows == [2, 3, 3, 4, 4, 3, 3, 2, 2, 1, 1, 0, 0, 1, 1, 2]
     assert windows[1::2] == [*SCAN_WINDOWS[1:], SCAN_WINDOWS[0]]
-    # goal behind: turn in place toward it
-    a = codec.decode(p.act({"target": np.array([8.0, 2.5], np.float32), "lidar_m": clear}).action_index)
+    a, _ = act(p, [8.0, 2.5], CLEAR)  # goal behind on the left: turn in place toward it
     assert a.speed_mps == 0.0 and a.heading_offset_rad == pytest.approx(5 * math.pi / 6)
-    # a wall 0.4 m ahead, open space to the right: stop and turn right
-    blocked = clear.copy()
-    az = -math.pi + np.arange(306) * 2 * math.pi / 306
-    blocked[np.abs(az) < math.radians(20)] = 0.4
-    blocked[(az > 0.6) & (az < 2.0)] = 1.0
-    a = codec.decode(p.act({"target": np.array([8.0, 0.0], np.float32), "lidar_m": blocked}).action_index)
+
+
+def test_goal_seek_scan_steers_around_what_the_lidar_sees():
+    p = load_policy("goal_seek_scan")
+    # a wall 0.4 m ahead (+-20 deg), the left 0.8 m away: stop; the first free heading is -90 deg
+    blocked = CLEAR.copy()
+    blocked[np.abs(AZ) < math.radians(20)] = 0.4
+    blocked[(AZ > 0.6) & (AZ < 2.0)] = 0.8
+    a, _ = act(p, [8.0, 0.0], blocked)
     assert a.speed_mps == 0.0 and a.heading_offset_rad == pytest.approx(-math.pi / 2)
-    assert nearest_heading_index(math.pi - 1e-6) == 0  # +pi wraps to the -pi bin
+    # a thin post 0.9 m ahead: steer past it by 30 deg toward the goal's side, at medium speed
+    post = CLEAR.copy()
+    post[np.abs(AZ) < math.radians(5)] = 0.9
+    a, _ = act(p, [8.0, 0.05], post)
+    assert a.heading_offset_rad == pytest.approx(math.pi / 6) and a.speed_mps == 0.35
+    # the goal 0.5 m ahead, a wall 0.8 m ahead: the goal is nearer than the wall, so go straight
+    wall = CLEAR.copy()
+    wall[np.abs(AZ) < math.radians(40)] = 0.8
+    a, _ = act(p, [0.5, 0.0], wall)
+    assert a.heading_offset_rad == 0.0 and a.speed_mps == 0.35
+
+
+def test_goal_seek_scan_backs_up_when_stuck():
+    p = load_policy("goal_seek_scan", stuck_steps=10)
+    still = np.zeros(2, np.float32)  # commanded forward, the odometry says it does not move
+    speeds = [act(p, [8.0, 0.0], CLEAR, still)[0].speed_mps for _ in range(21)]
+    assert speeds == [0.7] * 10 + [-0.5] * 10 + [0.7]
 
 
 def test_goal_seek_scan_reaches_goals_in_an_empty_world():
