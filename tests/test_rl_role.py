@@ -132,8 +132,11 @@ def test_goal_seek_scan_steers_around_what_the_lidar_sees():
 def test_goal_seek_scan_backs_up_when_stuck():
     p = load_policy("goal_seek_scan", stuck_steps=10)
     still = np.zeros(2, np.float32)  # commanded forward, the odometry says it does not move
-    speeds = [act(p, [8.0, 0.0], CLEAR, still)[0].speed_mps for _ in range(21)]
-    assert speeds == [0.7] * 10 + [-0.5] * 10 + [0.7]
+    actions = [act(p, [8.0, 0.0], CLEAR, still)[0] for _ in range(21)]
+    assert [a.speed_mps for a in actions[:20]] == [0.7] * 10 + [-0.5] * 10
+    assert all(a.heading_offset_rad == 0.0 for a in actions[10:20]), "backing up goes straight"
+    # then the detour: aim 90 deg beside the goal (left: both sides are equally free)
+    assert actions[20].speed_mps == 0.0 and actions[20].heading_offset_rad == pytest.approx(math.pi / 2)
 
 
 def test_goal_seek_scan_reaches_goals_in_an_empty_world():
