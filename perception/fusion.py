@@ -11,8 +11,8 @@ agree on grayscale and depth; they differ in the middle channel. We use one mapp
 - channel 0, ``gray``: luminance of the selected window in [-1, 1], pixels inside each person
   box set to -1 (3.3.4 channel 1, and 3.4's "grayscale");
 - channel 1, ``edges``: Sobel edge magnitude of that luminance, scaled to [0, 1] and clipped,
-  with every detection drawn on it as a box border of value 1, thick enough to survive the
-  downsampling to 96 px (3.4 items 1 and 3, "YOLO mask applied to the Sobel edge image");
+  with every detection drawn on it as a box border of value 1, 2 px wide in the 96 px image
+  (3.4 items 1 and 3, "YOLO mask applied to the Sobel edge image");
   when a heat source exists, the predicted heatmap (3.3.4 channel 2), reprojected from the
   center window into the selected window, is merged in by a pixel-wise maximum;
 - channel 2, ``depth``: 0-10 m to [-1, 1] (both sections).
@@ -29,7 +29,14 @@ predicted occupancy and current detections are both "person evidence" of value u
 maximum keeps each visible, and without a heat source (``heat="none"``, the YOLO+Depth
 ablation) channel 1 is exactly the 3.4 edge-plus-borders image.
 
-Normalization: each channel is resized bilinearly to 96 x 96, standardized with the per-channel
+Resolution: gray and depth are made at the window's resolution and resized bilinearly to 96 x 96;
+the edges are computed on the window's RGB after the same bilinear resize, and the borders drawn
+there (so they survive by construction). Sobel magnitudes depend on the pixel size, and this keeps
+channel 1 the same whatever size the window was rendered at: over the same 900 frames, its mean is
+0.096 / 0.092 / 0.093 on the fast path at 96 px, the fisheye path and the fast path at 160 px
+(computing it at 160 px before resizing gave 0.096 / 0.069 / 0.073, a training-to-runtime gap).
+
+Normalization: each channel is standardized with the per-channel
 mean and standard deviation of a generated training set (``fusion_stats.yaml`` next to this file,
 made by ``python -m avsn.perception.stats``), and quantized to uint8 as
 ``clip(round(127.5 + z * 127.5 / Z_RANGE), 0, 255)`` with ``Z_RANGE = 4`` (+-4 sigma spans the
@@ -85,15 +92,15 @@ class FusionStats:
 @dataclasses.dataclass(frozen=True)
 class FusionConfig:
     size_px: int = FUSED_SIZE_PX
-    border_px: float = 2.0  # detection border width in fused (96 px) pixels
+    border_px: int = 2  # detection border width in fused (96 px) pixels
     edge_full_scale: float = 1.0  # Sobel magnitude (unit step = 4) that maps to edge value 1
     stats: str | None = None  # statistics YAML; None: the packaged fusion_stats.yaml
 
     def __post_init__(self):
         if self.size_px != FUSED_SIZE_PX:
             raise FusionError(f"fusion.size_px: the observation is {FUSED_SIZE_PX} px, got {self.size_px}")
-        if self.border_px <= 0 or self.edge_full_scale <= 0:
-            raise FusionError("fusion: border_px and edge_full_scale must be > 0")
+        if self.border_px < 1 or self.edge_full_scale <= 0:
+            raise FusionError("fusion: border_px must be >= 1 and edge_full_scale > 0")
 
 
 def packaged_stats_path() -> Path:
@@ -123,14 +130,12 @@ def gray_channel(rgb: np.ndarray, detections: Detections) -> np.ndarray:
     return gray
 
 
-def edge_channel(
-    rgb: np.ndarray, detections: Detections, border_window_px: int, full_scale: float
-) -> np.ndarray:
+def edge_channel(rgb: np.ndarray, detections: Detections, border_px: int, full_scale: float) -> np.ndarray:
     """Sobel magnitude of the luminance scaled to [0, 1], detection borders drawn as 1. float32 [S,S]."""
     gray01 = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32) * np.float32(1.0 / 255.0)
     edges = np.minimum(sobel_magnitude(gray01) * np.float32(1.0 / full_scale), np.float32(1.0))
     size = edges.shape[0]
-    t = int(border_window_px)
+    t = int(border_px)
     for box in detections.boxes:
         xa, ya, xb, yb = box_pixels(box, size)
         if xb <= xa or yb <= ya:
@@ -141,11 +146,6 @@ def edge_channel(
         edges[ya:yb, xa : min(xb, xa + t)] = BORDER_VALUE
         edges[ya:yb, max(xa, xb - t) : xb] = BORDER_VALUE
     return edges
-
-
-def border_window_px(border_px: float, window_px: int, fused_px: int = FUSED_SIZE_PX) -> int:
-    """Border width in window pixels that is ``border_px`` wide after resizing to ``fused_px``."""
-    return max(1, math.ceil(border_px * window_px / fused_px))
 
 
 # ---------------------------------------------------------------------- heat
@@ -216,14 +216,16 @@ class Fuser:
         heatmap: np.ndarray | None = None,
     ) -> np.ndarray:
         """float32 [96,96,3] before standardization: gray [-1,1], edges [0,1], depth [-1,1]."""
-        s = view.size_px
-        t = border_window_px(self.config.border_px, s)
+        s, n = view.size_px, self.config.size_px
         stack = np.empty((s, s, 3), np.float32)
         stack[..., 0] = gray_channel(view.rgb, detections)
-        stack[..., 1] = edge_channel(view.rgb, detections, t, self.config.edge_full_scale)
         stack[..., 2] = depth_to_unit(depth_m, (s, s))
-        n = self.config.size_px
+        stack[..., 1] = 0.0
         out = stack if s == n else cv2.resize(stack, (n, n), interpolation=cv2.INTER_LINEAR)
+        # edges at the fused resolution: the same statistics whatever the window's render size
+        rgb = view.rgb if s == n else cv2.resize(view.rgb, (n, n), interpolation=cv2.INTER_LINEAR)
+        out[..., 1] = edge_channel(rgb, detections.scaled(n / s), round(self.config.border_px),
+                                   self.config.edge_full_scale)  # fmt: skip
         if heatmap is not None:
             np.maximum(out[..., 1], heat_in_window(heatmap, window), out=out[..., 1])
         return out

@@ -9,7 +9,7 @@ std:
 - 0.77115
 frames: 4500
 command: python -m avsn.perception.stats
-made_utc: '2026-12-13T13:11:23Z'
+made_utc: '2026-12-13T13:41:59Z'
 notes: raw channels (gray [-1,1] with boxes -1, edges [0,1] with borders, depth [-1,1])
   after the bilinear resize to 96 px; fast camera path, sim detector and depth, heat
   none, random actions

@@ -45,7 +45,14 @@ class ChannelMoments:
         return mean, np.sqrt(var)
 
 
-def collect(worlds, frames_per_world: int, episode_steps: int, seed: int) -> tuple[ChannelMoments, int]:
+def collect(
+    worlds,
+    frames_per_world: int,
+    episode_steps: int,
+    seed: int,
+    camera: str = "fast",
+    fast_window_px: int = 96,
+) -> tuple[ChannelMoments, int]:
     import tempfile
 
     from avsn.perception.fusion import FusionConfig
@@ -60,7 +67,9 @@ def collect(worlds, frames_per_world: int, episode_steps: int, seed: int) -> tup
     total = 0
     with tqdm(total=frames_per_world * len(worlds), desc="fusion stats", unit="frame") as bar:
         for w_i, world in enumerate(worlds):
-            env = AVSNEnv(world, camera="fast", fusion=FusionConfig(stats=str(identity)))
+            env = AVSNEnv(
+                world, camera=camera, fast_window_px=fast_window_px, fusion=FusionConfig(stats=str(identity))
+            )
             done, episode = 0, 0
             while done < frames_per_world:
                 env.reset(seed=seed + 1000 * w_i + episode)
@@ -83,11 +92,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=1500, help="frames per world")
     p.add_argument("--episode-steps", type=int, default=300, help="steps per episode (new seed after)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--camera", choices=["fast", "fisheye"], default="fast", help="camera path (default: fast)"
+    )
+    p.add_argument("--fast-window-px", type=int, default=96, help="fast path render size")
     p.add_argument("--out", type=Path, default=None, help="default: the packaged fusion_stats.yaml")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [stats] %(levelname)s %(message)s")
     t0 = time.time()
-    moments, frames = collect(args.worlds, args.frames, args.episode_steps, args.seed)
+    moments, frames = collect(
+        args.worlds, args.frames, args.episode_steps, args.seed, args.camera, args.fast_window_px
+    )
     mean, std = moments.mean_std()
     out = args.out or packaged_stats_path()
     argv_s = " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
@@ -98,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         "command": f"python -m avsn.perception.stats {argv_s}".strip(),
         "made_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "notes": "raw channels (gray [-1,1] with boxes -1, edges [0,1] with borders, depth [-1,1]) after "
-        "the bilinear resize to 96 px; fast camera path, sim detector and depth, heat none, random actions",
+        f"the bilinear resize to 96 px; {args.camera} camera path, sim detector and depth, heat none, "
+        "random actions",
     }
     out.write_text(
         "# Per-channel statistics of the fused image (avsn.perception.fusion); made by the command below.\n"
