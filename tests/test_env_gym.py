@@ -146,3 +146,14 @@ def test_render_returns_the_selected_window():
     finally:
         e.close()
         e.close()  # closing twice is harmless
+
+
+@pytest.mark.slow
+def test_env_checker_on_the_fisheye_path(tmp_path):
+    e = AVSNEnv("construction", camera="fisheye", lut_cache_dir=str(tmp_path))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            check_env(e)
+    finally:
+        e.close()
