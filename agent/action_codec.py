@@ -97,3 +97,15 @@ def apply_pan(vis_window: int, pan_i: int) -> int:
     if not 0 <= int(pan_i) < NUM_PANS:
         raise ActionError(f"pan_i={pan_i} outside 0..{NUM_PANS - 1}")
     return max(0, min(NUM_WINDOWS - 1, int(vis_window) + PAN_DELTAS[int(pan_i)]))
+
+
+def pan_chosen(action_index: int | None, applied_pan: int) -> bool:
+    """Whether a non-zero pan was *chosen* (paper 3.4: the -0.02 pan penalty).
+
+    For an index of the 180-way space it is the pan branch, so that "left" at the leftmost window
+    still costs the penalty although the clamp leaves the window where it was; for a policy
+    outside that space (``action_index`` None or -1) it is the pan that was applied.
+    """
+    if action_index is None or int(action_index) < 0:
+        return int(applied_pan) != 0
+    return decode(action_index).pan_i != PAN_HOLD

@@ -179,10 +179,11 @@ class AVSNEnv(gym.Env):
         angular = float(np.float32(cmd.angular_radps))
         if not (math.isfinite(linear) and math.isfinite(angular)):
             raise ValueError(f"command velocities must be finite, got {cmd.linear_mps}, {cmd.angular_radps}")
+        panned = False if self.fixed_gaze else codec.pan_chosen(cmd.action_index, pan)
         if self.camera == "fast":
-            result = self.sim.step(linear, angular, panned=pan != 0, windows=(window,), fisheye=False)
+            result = self.sim.step(linear, angular, panned=panned, windows=(window,), fisheye=False)
         else:
-            result = self.sim.step(linear, angular, panned=pan != 0, windows=(), fisheye=True)
+            result = self.sim.step(linear, angular, panned=panned, windows=(), fisheye=True)
         self.vis_window = window
         obs = self._observe(result)
         command = {"linear_mps": linear, "angular_radps": angular, "vis_window": window, "pan": pan,

@@ -15,6 +15,7 @@ import dataclasses
 
 import numpy as np
 
+from avsn.agent.action_codec import pan_chosen
 from avsn.sim import camera_model as cm
 from avsn.sim.simulator import MAX_PEDESTRIANS, StepResult
 
@@ -120,4 +121,5 @@ def motion_from_action(action: dict | None, expected_frame_id: int | None = None
     linear, angular = float(action["linear_mps"]), float(action["angular_radps"])
     if not (np.isfinite(linear) and np.isfinite(angular)):
         return stopped
-    return MotionCommand(linear, angular, int(action.get("pan", 0)) != 0, window, False)
+    panned = pan_chosen(int(action.get("action_index", -1)), int(action.get("pan", 0)))
+    return MotionCommand(linear, angular, panned, window, False)

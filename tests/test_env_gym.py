@@ -70,8 +70,8 @@ def test_pan_moves_one_window_per_step_and_clamps(env):
         windows.append(int(obs["vis_window"]))
         penalties.append(info["reward_terms"]["pan"])
     assert windows == [3, 4, 4, 4]
-    # the penalty follows the applied pan (r1_action's pan): a pan clamped at the end moves nothing
-    assert penalties == [pytest.approx(-0.02), pytest.approx(-0.02), 0.0, 0.0]
+    # paper 3.4: the penalty is for a *chosen* pan, also when the clamp at the end moves nothing
+    assert penalties == [pytest.approx(-0.02)] * 4
     for _ in range(6):
         obs, *_ = env.step(codec.encode(1, 6, codec.PAN_RIGHT))
     assert int(obs["vis_window"]) == 0

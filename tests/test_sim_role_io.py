@@ -81,7 +81,7 @@ def test_camera_raw_needs_the_fisheye():
 
 def _action(**kw):
     a = dict(
-        action_index=7,
+        action_index=6,  # speed 0, heading 2, pan left
         linear_mps=0.35,
         angular_radps=-0.5,
         vis_window=3,
@@ -102,7 +102,12 @@ def test_fresh_action_moves():
         3,
         False,
     )
-    assert not motion_from_action(_action(pan=0)).panned
+    # the pan penalty follows the pan *chosen* (paper 3.4): at the end window the clamp applies
+    # none, yet "left" was chosen; policies outside the 180 actions (index -1) pay for what they apply
+    assert motion_from_action(_action(pan=0)).panned
+    assert not motion_from_action(_action(action_index=7, pan=0)).panned  # pan hold
+    assert motion_from_action(_action(action_index=-1, pan=-1)).panned
+    assert not motion_from_action(_action(action_index=-1, pan=0)).panned
 
 
 @pytest.mark.parametrize(
