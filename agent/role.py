@@ -7,6 +7,10 @@ ARCHITECTURE.md "Processes" and "Policies"; CONTRACT2.md "Policy inputs". Trigge
 when the policy's ``inputs`` name them (only those blocks are attached). The command goes to
 ``r1_action`` answering the observation's frame (lockstep advances on it).
 
+Episodes: in sim runs the role also reads ``world_truth`` (never required, never handed to the
+policy) and resets the policy when its ``episode`` counter changes: a new training episode or a
+goal-timeout respawn, where the robot was moved and a recurrent or mapping policy must forget.
+
 Safety: when ``r1_observation`` is stale (realtime: nothing newer within its max_age_ms) or
 invalid, rl commands zero velocity and says why (``stop_reason`` 1 stale, 2 invalid); at
 shutdown it writes a last stop (3). ``record: PATH`` appends every step (frame id, the observation
@@ -28,6 +32,7 @@ from .policy import OBSERVATION_KEYS, Command, load_policy
 
 OBSERVATION_BLOCK = "r1_observation"
 ACTION_BLOCK = "r1_action"
+EPISODE_BLOCK = "world_truth"  # sim runs only: its episode counter tells rl when to reset the policy
 # sensor key -> (block, field)
 SENSOR_FIELDS = {
     "lidar_m": ("lidar_scan", "ranges_m"),
@@ -96,6 +101,12 @@ class RLRole(Role):
         unknown = [k for k in self.policy.inputs if k not in SENSOR_FIELDS and k not in OBSERVATION_KEYS]
         if unknown:
             raise RLRoleError(f"rl: policy {params.policy!r} reads unknown inputs {unknown}")
+        if EPISODE_BLOCK in blocks:
+            # optional (not required) and read as the latest value: a run without a sim (video,
+            # camera) never writes it, and lockstep must not wait for it
+            self.inputs.append(EPISODE_BLOCK)
+            self.latest_inputs = {EPISODE_BLOCK}
+        self._episode: int | None = None
         self._record = None
 
     def setup(self) -> None:
@@ -107,6 +118,13 @@ class RLRole(Role):
 
     def step(self, inputs) -> None:
         obs = inputs[OBSERVATION_BLOCK]
+        truth = inputs.get(EPISODE_BLOCK)
+        if truth is not None and truth.valid:
+            episode = int(truth.data["episode"])
+            if self._episode is not None and episode != self._episode:
+                self.policy.reset()
+                self.log.info("episode %d: policy reset", episode)
+            self._episode = episode
         mapping = observation_inputs(obs.data)
         for key in self.sensor_keys:
             block, field = SENSOR_FIELDS[key]

@@ -185,3 +185,38 @@ def test_default_run_is_the_pipeline_driven_by_goal_seek_scan(tmp_path, monkeypa
         assert "agent" not in run.stdout().lower(), "the scripted policy is never called the agent"
     finally:
         run.cleanup()
+
+
+def _snapshot(frame_id, data):
+    from avsn.runtime.block import Snapshot
+
+    return Snapshot(seq=frame_id + 1, capture_ns=frame_id, publish_ns=frame_id, frame_id=frame_id, valid=True,
+                    data=data)  # fmt: skip
+
+
+def test_rl_resets_the_policy_when_the_sim_episode_changes():
+    layout = load_layout()
+    ctx = RoleContext(
+        "unit", RoleConfig(name="rl", kind="rl"), 0, layout, "realtime", logging.getLogger("rl")
+    )
+    role = RLRole(ctx, RLRole.Params(policy="random", policy_params={"seed": 0}))
+    assert "world_truth" in role.inputs and "world_truth" in role.latest_inputs
+    assert "world_truth" not in role.required
+    resets, written = [], []
+    role.policy.reset = lambda: resets.append(len(written))
+    role.write = lambda block, data, **kw: written.append((block, data))
+    obs = {
+        "fused_image": np.zeros((96, 96, 3), np.uint8),
+        "heat_vector": np.zeros(192, np.float32),
+        "vis_window": np.int32(2),
+        "imu": np.zeros(3, np.float32),
+        "target": np.array([5.0, 0.0], np.float32),
+        "velocities": np.zeros(2, np.float32),
+        "inputs_fresh": np.uint8(1),
+    }
+    for k, episode in enumerate([0, 0, 1, 1, 1, 4]):
+        truth = _snapshot(k, {"episode": np.int64(episode)})
+        role.step({"r1_observation": _snapshot(k, obs), "world_truth": truth})
+    role.step({"r1_observation": _snapshot(6, obs), "world_truth": None})  # truth stale: no reset
+    # reset before answering frames 2 (episode 0 -> 1) and 5 (1 -> 4), never on the first frame
+    assert resets == [2, 5] and len(written) == 7
