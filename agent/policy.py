@@ -144,3 +144,17 @@ def _load_dreamer(**kwargs) -> Policy:
     from .dreamer_policy import DreamerPolicy
 
     return DreamerPolicy(**kwargs)
+
+
+@register_policy("nav2")
+def _load_nav2(**kwargs) -> Policy:
+    from .nav2.policy import make_nav2
+
+    return make_nav2(**kwargs)
+
+
+@register_policy("nav2_reverse")
+def _load_nav2_reverse(**kwargs) -> Policy:
+    from .nav2.policy import make_nav2_reverse
+
+    return make_nav2_reverse(**kwargs)
