@@ -1,0 +1,170 @@
+"""``avsn-eval``: run the evaluation (resumable) and write its tables and figures.
+
+    avsn-eval run --out runs/eval --conditions "Nav2 (forward)" "Nav2 (w/reverse)" --minutes 30
+    avsn-eval report --out runs/eval          # tables + figures from whatever units exist
+
+``run`` ends with ``report``. Conditions are the paper's names; one without a policy is listed as
+missing in every table. ``--checkpoint "Active Vision=path.pt"`` makes a learned condition runnable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .conditions import CONDITIONS, WORLDS
+from .report import collect, comparisons
+from .runner import EvalSettings, run
+from .tables import superset_table, table1, table2, write_csv
+
+log = logging.getLogger("avsn.evaluation")
+
+
+def write_report(out_dir: Path, goals_per_window: int = 10) -> Path:
+    out_dir = Path(out_dir)
+    manifest, cells = collect(out_dir, goals_per_window)
+    missing = manifest["missing_conditions"]
+    conds = list(manifest["settings"]["conditions"])
+    conds += [c for c in CONDITIONS if c not in conds]  # the paper's six always appear
+    worlds = [w for w in WORLDS if w in manifest["settings"]["worlds"]]
+    for name, c in CONDITIONS.items():
+        if name not in manifest["settings"]["conditions"] and name not in missing:
+            missing[name] = f"no policy yet: needs {c.needs}" if c.policy is None else "not part of this run"
+    t1, rows1 = table1(cells, missing, tuple(CONDITIONS), worlds)
+    comps = comparisons(cells, worlds)
+    t2, rows2 = table2(comps, worlds)
+    ts, rows_s = superset_table(cells, worlds)
+    write_csv(out_dir / "table1.csv", rows1)
+    write_csv(out_dir / "table2.csv", rows2)
+    write_csv(out_dir / "metrics.csv", rows_s)
+    (out_dir / "table1.md").write_text(t1 + "\n")
+    (out_dir / "table2.md").write_text(t2 + "\n")
+    (out_dir / "metrics.md").write_text(ts + "\n")
+    from .plots import all_figures
+
+    figs = all_figures(cells, out_dir)
+    thr = [
+        f"| {w} | {c} | {r.units_done}/{r.units_planned} | {np.mean(r.throughput):.1f} "
+        f"| {np.mean(r.policy_ms):.2f} |"
+        for (c, w), r in sorted(cells.items())
+        if r.units_done
+    ]
+    s = manifest["settings"]
+    summary = [
+        "# Evaluation report",
+        "",
+        f"Settings: conditions {s['conditions']}, worlds {s['worlds']}, {s['minutes']} sim min per run, "
+        f"seeds {s['seeds']}, segments of {s['segment_minutes']} min, source `{s['source']}`, "
+        f"world_seed {s['world_seed']}, pedestrians {s['num_pedestrians'] or 'world default'}, "
+        f"commit {manifest.get('git_commit', '')[:10]}.",
+        "",
+        "## Table 1",
+        "",
+        "Counts of 1 Hz samples of the closest robot-pedestrian distance in the exclusive bands "
+        "d < 0.5, 0.5 <= d < 0.8, 0.8 <= d < 1.2 m; Goals per all <0.8m = Goals / (<0.5 + <0.8).",
+        "",
+        t1,
+        "",
+        "## Table 2",
+        "",
+        f"Risk seconds per goal over windows of G = {goals_per_window} goals; Mann-Whitney U (two-sided), "
+        "Cohen's d (pooled SD), Welch-Satterthwaite 95% CI; Holm-Bonferroni at 0.05 within each family.",
+        "",
+        t2,
+        "",
+        "## All metrics",
+        "",
+        ts,
+        "",
+        "## Missing conditions",
+        "",
+        *[f"- {c}: {why}" for c, why in missing.items()],
+        "",
+        "## Throughput (per worker)",
+        "",
+        "| World | Condition | units | sim min per wall min | policy ms/step |",
+        "|---|---|---|---|---|",
+        *thr,
+        "",
+        "## Figures",
+        "",
+        *[f"![{p.stem}]({p.name})" for p in figs],
+        "",
+    ]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(summary))
+    return path
+
+
+def _parse_checkpoints(items: list[str]) -> tuple[tuple[str, str], ...]:
+    out = []
+    for item in items:
+        if "=" not in item:
+            raise SystemExit(f"--checkpoint expects CONDITION=PATH, got {item!r}")
+        name, path = item.split("=", 1)
+        out.append((name, path))
+    return tuple(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s [eval] %(levelname)s %(message)s")
+    ap = argparse.ArgumentParser(
+        prog="avsn-eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run (or resume) an evaluation, then write the report")
+    r.add_argument("--out", required=True, help="output folder (units/, manifest.json, tables, figures)")
+    r.add_argument("--conditions", nargs="+", default=list(CONDITIONS), help="the paper's condition names")
+    r.add_argument("--worlds", nargs="+", default=list(WORLDS), choices=WORLDS)
+    r.add_argument("--minutes", type=float, default=90.0, help="sim minutes per run (paper: 90)")
+    r.add_argument("--seeds", nargs="+", type=int, default=[0])
+    r.add_argument("--segment-minutes", type=float, default=10.0, help="sim minutes per resumable unit")
+    r.add_argument("--workers", type=int, default=1)
+    r.add_argument(
+        "--source",
+        choices=("env", "sim"),
+        default="env",
+        help="env: AVSNEnv.step_command (default); sim: the simulator without camera (sensor-only policies)",
+    )
+    r.add_argument("--world-seed", type=int, default=0, help="the fixed world layout of every run")
+    r.add_argument("--num-pedestrians", type=int, default=None, help="override the worlds' pedestrian count")
+    r.add_argument("--density-scale", type=float, default=None)
+    r.add_argument(
+        "--checkpoint", action="append", default=[], help='CONDITION=PATH, e.g. "Active Vision=ckpt.pt"'
+    )
+    r.add_argument("--goals-per-window", type=int, default=10)
+    r.add_argument("--no-progress", action="store_true")
+    p = sub.add_parser("report", help="write tables and figures from the stored units")
+    p.add_argument("--out", required=True)
+    p.add_argument("--goals-per-window", type=int, default=10)
+    args = ap.parse_args(argv)
+    if args.cmd == "run":
+        unknown = [c for c in args.conditions if c not in CONDITIONS]
+        if unknown:
+            ap.error(f"unknown condition(s) {unknown}; the paper's are: {list(CONDITIONS)}")
+        settings = EvalSettings(
+            out_dir=args.out, conditions=tuple(args.conditions), worlds=tuple(args.worlds),
+            minutes=args.minutes,
+            seeds=tuple(args.seeds), segment_minutes=args.segment_minutes, workers=args.workers,
+            source=args.source, world_seed=args.world_seed, num_pedestrians=args.num_pedestrians,
+            density_scale=args.density_scale, checkpoints=_parse_checkpoints(args.checkpoint),
+        )  # fmt: skip
+        results = run(settings, progress=not args.no_progress)
+        if results:
+            thr = [s["sim_min_per_wall_min"] for s in results]
+            log.info(
+                "ran %d units: %.1f sim min per wall min per worker (mean)", len(results), float(np.mean(thr))
+            )
+    path = write_report(Path(args.out), args.goals_per_window)
+    log.info("report: %s", path)
+    print(json.dumps({"report": str(path)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""The paper's evaluation conditions (Table 1) and what each needs to run.
+
+A condition names a policy (loaded with :func:`avsn.agent.policy.load_policy`) and the environment
+settings it is evaluated under. The learned conditions need a trained checkpoint (and Attention /
+Active Vision the attention model of issue 7); without one a condition is *missing*: it is listed
+as such in every table, never filled in by another policy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from typing import Any
+
+WORLDS = ("construction", "island", "inspection")  # the order of the paper's tables
+
+
+@dataclasses.dataclass(frozen=True)
+class Condition:
+    name: str  # as the paper names it
+    policy: str | None  # registered policy name; None: needs a checkpoint we do not have
+    policy_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    needs: str = ""  # what is missing when policy is None
+
+    @property
+    def slug(self) -> str:
+        return re.sub(r"[^a-z0-9]+", "_", self.name.lower()).strip("_")
+
+
+CONDITIONS: dict[str, Condition] = {
+    c.name: c
+    for c in (
+        Condition("Nav2 (forward)", "nav2"),
+        Condition("Nav2 (w/reverse)", "nav2_reverse"),
+        Condition("YOLO+Depth", None, needs="a trained DreamerV3 checkpoint with detector+depth, no heat"),
+        Condition("No Social Nav", None, needs="a trained DreamerV3 checkpoint without the proxemic reward"),
+        Condition("Attention", None, env_kwargs={"heat": "attention", "fixed_gaze": True},
+                  needs="the attention model (issue 7) and a trained checkpoint"),
+        Condition("Active Vision", None, env_kwargs={"heat": "attention"},
+                  needs="the attention model (issue 7) and a trained checkpoint"),
+    )
+}  # fmt: skip
+
+TABLE_LABELS = {"Attention": "Attention (ours)", "Active Vision": "Active Vision (ours)"}
+
+
+class UnknownCondition(KeyError):
+    pass
+
+
+def get_condition(name: str, checkpoint: str | None = None) -> Condition:
+    """The condition called ``name``; a checkpoint makes a learned condition runnable (policy dreamer)."""
+    if name not in CONDITIONS:
+        raise UnknownCondition(f"unknown condition {name!r}; the paper's are: {', '.join(CONDITIONS)}")
+    cond = CONDITIONS[name]
+    if checkpoint is not None and cond.policy is None:
+        cond = dataclasses.replace(cond, policy="dreamer", policy_kwargs={"checkpoint": checkpoint})
+    return cond

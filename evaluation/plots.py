@@ -1,0 +1,125 @@
+"""Figures of the evaluation (matplotlib, Agg): window usage, goal alignment, distance distributions,
+risk windows. One panel per (world, condition) that has data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from avsn.agent.action_codec import WINDOW_YAW_DEG
+
+from .conditions import CONDITIONS, WORLDS
+from .metrics import BANDS_M
+
+
+def _grid(cells):
+    conds = [c for c in CONDITIONS if any((c, w) in cells and cells[(c, w)].units_done for w in WORLDS)]
+    worlds = [w for w in WORLDS if any((c, w) in cells and cells[(c, w)].units_done for c in conds)]
+    return conds, worlds
+
+
+def _panels(cells, title, draw, path: Path) -> Path | None:
+    conds, worlds = _grid(cells)
+    if not conds:
+        return None
+    fig, axes = plt.subplots(len(worlds), len(conds), figsize=(3.6 * len(conds), 2.8 * len(worlds)),
+                             squeeze=False, constrained_layout=True)  # fmt: skip
+    for i, w in enumerate(worlds):
+        for j, c in enumerate(conds):
+            ax = axes[i][j]
+            r = cells.get((c, w))
+            if r is None or not r.units_done:
+                ax.set_axis_off()
+                continue
+            draw(ax, r)
+            ax.set_title(f"{w}: {c}", fontsize=9)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def window_usage(cells, path: Path):
+    def draw(ax, r):
+        h = np.asarray(r.histograms["window_usage"], float)
+        ax.bar(range(len(h)), h / max(h.sum(), 1), color="tab:blue")
+        ax.set_xticks(range(len(h)), [f"{int(y):+d}" for y in WINDOW_YAW_DEG], fontsize=8)
+        ax.set_xlabel("window yaw (deg)", fontsize=8)
+        ax.set_ylabel("fraction of steps", fontsize=8)
+
+    return _panels(cells, "View window usage", draw, path)
+
+
+def goal_alignment(cells, path: Path):
+    def draw(ax, r):
+        h = np.asarray(r.histograms["alignment"], float)
+        edges = np.linspace(0, 180, len(h) + 1)
+        ax.bar(edges[:-1], h / max(h.sum(), 1), width=np.diff(edges), align="edge", color="tab:green")
+        for x, ls in ((30, "--"), (60, ":")):
+            ax.axvline(x, color="k", ls=ls, lw=1)
+        ax.set_xlabel("goal alignment error (deg)", fontsize=8)
+
+    return _panels(
+        cells, "Goal alignment (goal bearing vs robot yaw + window yaw); 30 / 60 deg marks", draw, path
+    )
+
+
+def distance_distributions(cells, path: Path):
+    conds, worlds = _grid(cells)
+    if not conds:
+        return None
+    fig, axes = plt.subplots(1, len(worlds), figsize=(4.5 * len(worlds), 3.2), squeeze=False,
+                             constrained_layout=True)  # fmt: skip
+    bins = np.linspace(0, 4, 41)
+    for i, w in enumerate(worlds):
+        ax = axes[0][i]
+        for c in conds:
+            r = cells.get((c, w))
+            if r is None or not r.units_done:
+                continue
+            d = r.dmin_1hz[np.isfinite(r.dmin_1hz)]
+            ax.hist(d, bins=bins, histtype="step", density=True, label=c)
+        for b in BANDS_M:
+            ax.axvline(b, color="k", lw=0.8, ls="--")
+        ax.set_title(w)
+        ax.set_xlabel("closest pedestrian distance at 1 Hz (m)")
+        ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def risk_windows(cells, path: Path):
+    conds, worlds = _grid(cells)
+    if not conds:
+        return None
+    fig, axes = plt.subplots(1, len(worlds), figsize=(4.5 * len(worlds), 3.2), squeeze=False,
+                             constrained_layout=True)  # fmt: skip
+    for i, w in enumerate(worlds):
+        ax = axes[0][i]
+        data = [(c, cells[(c, w)].windows) for c in conds if (c, w) in cells and len(cells[(c, w)].windows)]
+        if data:
+            ax.boxplot([d for _, d in data], labels=[c for c, _ in data])
+            ax.tick_params(axis="x", labelsize=7)
+        ax.set_title(w)
+        ax.set_ylabel("risk seconds per goal (G = 10)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def all_figures(cells, out_dir: Path) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    made = [
+        window_usage(cells, out_dir / "window_usage.png"),
+        goal_alignment(cells, out_dir / "goal_alignment.png"),
+        distance_distributions(cells, out_dir / "distance_distributions.png"),
+        risk_windows(cells, out_dir / "risk_windows.png"),
+    ]
+    return [p for p in made if p is not None]
