@@ -22,7 +22,7 @@ FIELDS = {
     "yaw": np.float64,
     "goal_x": np.float64,
     "goal_y": np.float64,
-    "ped_dist_m": np.float32,  # [T,3]: rover-to-pedestrian surface distance, inf where no pedestrian
+    "ped_dist_m": np.float64,  # [T,3]: rover-to-pedestrian surface distance, inf where no pedestrian
     "ped_contact": np.bool_,  # any pedestrian touching the rover
     "blocked": np.bool_,  # the rover pushed against an obstacle this step
     "goal_reached": np.bool_,
@@ -45,7 +45,7 @@ class StepRecorder:
     def add(self, info: dict[str, Any]) -> None:
         t, ev, cmd = info["truth"], info["events"], info["command"]
         pose = t["robot_pose"]
-        d = np.full(MAX_PEDESTRIANS, np.inf, np.float32)
+        d = np.full(MAX_PEDESTRIANS, np.inf, np.float64)
         n = min(len(t["ped_dist_m"]), MAX_PEDESTRIANS)
         d[:n] = t["ped_dist_m"][:n]
         r = self.rows
@@ -68,7 +68,7 @@ class StepRecorder:
     def arrays(self) -> dict[str, np.ndarray]:
         out = {k: np.asarray(v, dtype=FIELDS[k]) for k, v in self.rows.items()}
         if len(out["time_s"]) == 0:
-            out["ped_dist_m"] = np.zeros((0, MAX_PEDESTRIANS), np.float32)
+            out["ped_dist_m"] = np.zeros((0, MAX_PEDESTRIANS), np.float64)
         return out
 
 

@@ -261,7 +261,9 @@ class Costmap:
         return self.cost_at(np.stack([px, py], -1)).max(axis=1)
 
     def in_collision(self, poses: np.ndarray) -> np.ndarray:
-        return self.footprint_cost(poses) >= LETHAL
+        """Lethal under the outline, or an obstacle within the inscribed circle (centre cost)."""
+        poses = np.atleast_2d(np.asarray(poses, np.float64))
+        return (self.footprint_cost(poses) >= LETHAL) | (self.cost_at(poses[:, :2]) >= INSCRIBED)
 
     def distance_to_obstacle_m(self, xy) -> float:
         """Nav2 RPP's inverse of the inflation formula at a point (for cost-regulated speed)."""

@@ -76,7 +76,7 @@ def astar(
         raise StartBlocked(f"start cell {start} is outside the {w} x {h} costmap")
     if cost[sy, sx] >= INSCRIBED:
         raise StartBlocked(f"start cell {start} is occupied (cost {int(cost[sy, sx])} >= {INSCRIBED})")
-    target = _target_cell(cost, goal, tolerance_cells)
+    target = _target_cell(cost, goal, tolerance_cells, start)
     tx, ty = target
     flat = cost.ravel()
     blocked = (flat >= INSCRIBED).tolist()
@@ -125,18 +125,25 @@ def astar(
     )
 
 
-def _target_cell(cost: np.ndarray, goal: tuple[int, int], tolerance_cells: float) -> tuple[int, int]:
+def _target_cell(cost: np.ndarray, goal: tuple[int, int], tolerance_cells: float, start) -> tuple[int, int]:
+    """The goal cell, or the traversable cell nearest to it within tolerance (ties: nearer the start)."""
     h, w = cost.shape
     gx, gy = goal
     if 0 <= gx < w and 0 <= gy < h and cost[gy, gx] < INSCRIBED:
         return int(gx), int(gy)
     r = math.floor(tolerance_cells)
-    best, best_d = None, math.inf
+    best, best_d = None, (math.inf, math.inf)
     for dy in range(-r, r + 1):
         for dx in range(-r, r + 1):
             x, y = gx + dx, gy + dy
-            d = math.hypot(dx, dy)
-            if d <= tolerance_cells and d < best_d and 0 <= x < w and 0 <= y < h and cost[y, x] < INSCRIBED:
+            d = (math.hypot(dx, dy), math.hypot(x - start[0], y - start[1]))
+            if (
+                d[0] <= tolerance_cells
+                and d < best_d
+                and 0 <= x < w
+                and 0 <= y < h
+                and cost[y, x] < INSCRIBED
+            ):
                 best, best_d = (int(x), int(y)), d
     if best is None:
         inside = 0 <= gx < w and 0 <= gy < h
@@ -181,9 +188,13 @@ class Smac2DPlanner:
     def __init__(self, params: PlannerParams):
         self.params = params
 
-    def plan(self, costmap: Costmap, start_xy, goal_xy) -> Plan:
-        """Plan on ``costmap`` as given (the caller builds it at the planning resolution)."""
+    def plan(self, costmap: Costmap, start_xy, goal_xy, tolerance_m: float | None = None) -> Plan:
+        """Plan on ``costmap`` as given (the caller builds it at the planning resolution).
+
+        ``tolerance_m`` overrides the parameters' goal tolerance for this request.
+        """
         p = self.params
+        tol = p.tolerance_m if tolerance_m is None else tolerance_m
         cost, frame = costmap.cost, costmap.frame
         start_xy = np.asarray(start_xy, np.float64)
         goal_xy = np.asarray(goal_xy, np.float64)
@@ -197,7 +208,7 @@ class Smac2DPlanner:
             (int(sx), int(sy)),
             (int(gx), int(gy)),
             p.cost_travel_multiplier,
-            p.tolerance_m / frame.resolution_m,
+            tol / frame.resolution_m,
             p.max_iterations,
         )
         cells = np.array(path.cells)

@@ -30,7 +30,7 @@ from avsn.config import from_dict
 from .controller import CollisionImminent, RegulatedPurePursuit
 from .costmap import LETHAL, Costmap, RollingObstacleGrid, inflate
 from .params import Nav2Params
-from .planner import Plan, PlanningError, Smac2DPlanner, downsample
+from .planner import GoalBlocked, Plan, PlanningError, Smac2DPlanner, downsample
 from .recoveries import ROUND_ROBIN, BackUp, Behavior, ClearCostmaps, ProgressChecker
 
 log = logging.getLogger(__name__)
@@ -46,6 +46,10 @@ CONTACT_MOVED_FRACTION = 0.2  # moved less than this share of the commanded dist
 CONTACT_GAP_M = 0.10  # marks start this far ahead of the bumper: the start cell stays plannable
 CONTACT_DEPTH_M = 0.10
 MAX_CONTACT_POINTS = 20000
+# A goal inside marked cells (on hills the planar scan meets rising ground, and those returns look
+# like a wall ahead) is approached anyway: plan to the nearest free cell within this radius. Coming
+# closer, the beams reach further up the slope and clear the earlier marks.
+BLOCKED_GOAL_TOLERANCE_M = 1.0
 
 
 @dataclasses.dataclass
@@ -185,7 +189,11 @@ class Nav2Policy(Policy):
             self.last_plan_t = t
             self.stats.plans += 1
             try:
-                self.plan = self.planner.plan(self._global_costmap(), pose[:2], self.goal)
+                costmap = self._global_costmap()
+                try:
+                    self.plan = self.planner.plan(costmap, pose[:2], self.goal)
+                except GoalBlocked:
+                    self.plan = self.planner.plan(costmap, pose[:2], self.goal, BLOCKED_GOAL_TOLERANCE_M)
             except PlanningError as err:
                 self.stats.plan_failures += 1
                 self.plan = None

@@ -1,0 +1,77 @@
+"""The runner: the plan, missing conditions, a resume after being killed, and the report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from avsn.evaluation.cli import main
+from avsn.evaluation.records import load_records
+from avsn.evaluation.runner import EvalSettings, plan_units, run_unit, unit_paths
+
+ARGS = ["--conditions", "Nav2 (forward)", "Active Vision", "--worlds", "island", "--minutes", "0.8",
+        "--segment-minutes", "0.2", "--workers", "1", "--source", "sim", "--no-progress"]  # fmt: skip
+
+
+def test_plan_names_units_and_reports_missing_conditions(tmp_path):
+    s = EvalSettings(str(tmp_path), ("Nav2 (forward)", "Attention"), ("island", "inspection"), 25.0, (0, 1))
+    units, missing = plan_units(s)
+    assert len(units) == 2 * 2 * 3  # worlds x seeds x segments (10 + 10 + 5 minutes)
+    assert [u.steps for u in units[:3]] == [6000, 6000, 3000]
+    assert units[0].uid == "nav2_forward__island__s0__k000" and units[4].episode_seed == 1001
+    assert set(missing) == {"Attention"} and "attention model" in missing["Attention"]
+
+
+def test_runner_resumes_after_being_killed(tmp_path):
+    out = tmp_path / "eval"
+    cmd = [sys.executable, "-m", "avsn.evaluation.cli", "run", "--out", str(out), *ARGS]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    units = out / "units"
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and len(list(units.glob("*.json"))) < 1:
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    done_before = {p.name: p.stat().st_mtime_ns for p in units.glob("*.npz")}
+    assert 1 <= len(done_before) < 4, "the runner should have been killed mid-way"
+    assert not (out / "report.md").exists()
+
+    assert main(["run", "--out", str(out), *ARGS]) == 0
+    after = {p.name: p.stat().st_mtime_ns for p in units.glob("*.npz")}
+    assert len(after) == 4
+    assert all(after[k] == v for k, v in done_before.items())  # finished units were not recomputed
+    assert not list(units.glob("*.tmp*"))
+
+    # a unit computed before the kill equals the same unit computed afresh (deterministic)
+    manifest = json.loads((out / "manifest.json").read_text())
+    s = EvalSettings(**{**manifest["settings"], "out_dir": str(tmp_path / "fresh")})
+    first = next(u for u in plan_units(s)[0] if f"{u.uid}.npz" in done_before)
+    run_unit(first, s)
+    a = load_records(unit_paths(out, first)[0])
+    b = load_records(unit_paths(Path(s.out_dir), first)[0])
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+    report = (out / "report.md").read_text()
+    assert "| Active Vision (ours) | missing |" in report
+    t1 = (out / "table1.csv").read_text().splitlines()
+    assert t1[0].startswith("world,condition,status")
+    assert any(line.startswith("island,Nav2 (forward),complete") for line in t1)
+    for png in ("window_usage.png", "goal_alignment.png", "distance_distributions.png"):
+        assert (out / png).stat().st_size > 1000
+
+
+def test_unknown_condition_is_refused(capsys):
+    with pytest.raises(SystemExit):
+        main(["run", "--out", "unused", "--conditions", "Nav3"])
+    assert "unknown condition" in capsys.readouterr().err
