@@ -215,7 +215,8 @@ def run(settings: EvalSettings, progress: bool = True) -> list[dict[str, Any]]:
     write_manifest(settings, units, missing)
     for name, why in missing.items():
         log.warning("condition %r is missing: %s", name, why)
-    todo = [u for u in units if not is_done(Path(settings.out_dir), u)]
+    # segment by segment across every run, so a stopped evaluation has the same sim time in each cell
+    todo = sorted((u for u in units if not is_done(Path(settings.out_dir), u)), key=lambda u: u.segment)
     done_steps = sum(u.steps for u in units) - sum(u.steps for u in todo)
     log.info("%d units planned, %d already done, %d to run", len(units), len(units) - len(todo), len(todo))
     bar = tqdm(total=sum(u.steps for u in units), initial=done_steps, unit="step", disable=not progress,
