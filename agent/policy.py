@@ -158,3 +158,10 @@ def _load_nav2_reverse(**kwargs) -> Policy:
     from .nav2.policy import make_nav2_reverse
 
     return make_nav2_reverse(**kwargs)
+
+
+@register_policy("goal_seek_scan")
+def _load_goal_seek_scan(**kwargs) -> Policy:
+    from .scripted import GoalSeekScanPolicy
+
+    return GoalSeekScanPolicy(**kwargs)
