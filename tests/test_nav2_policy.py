@@ -64,3 +64,21 @@ def test_reaches_goals_in_a_world_without_pedestrians(name):
             goals += r.goal_reached
             assert not r.timed_out
         assert goals >= 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("world_name", ["construction", "island", "inspection"])
+def test_ninety_percent_of_goals_without_pedestrians(world_name):
+    """The issue's target, on 10 sim minutes per world: >= 90% of finished goals reached."""
+    from avsn.evaluation.sources import SimulatorSource
+
+    src = SimulatorSource(world_name, num_pedestrians=0, world_seed=0)
+    pol = load_policy("nav2")
+    inputs, _ = src.reset(7)
+    goals = timeouts = 0
+    for _ in range(6000):
+        inputs, info = src.step(pol.act(inputs))
+        goals += info["events"]["goal_reached"]
+        timeouts += info["events"]["timed_out"]
+    src.close()
+    assert goals >= 10 and goals / (goals + timeouts) >= 0.9
