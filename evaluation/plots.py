@@ -104,8 +104,8 @@ def risk_windows(cells, path: Path):
         ax = axes[0][i]
         data = [(c, cells[(c, w)].windows) for c in conds if (c, w) in cells and len(cells[(c, w)].windows)]
         if data:
-            ax.boxplot([d for _, d in data], labels=[c for c, _ in data])
-            ax.tick_params(axis="x", labelsize=7)
+            ax.boxplot([d for _, d in data])
+            ax.set_xticks(range(1, len(data) + 1), [c for c, _ in data], fontsize=7)
         ax.set_title(w)
         ax.set_ylabel("risk seconds per goal (G = 10)")
     fig.savefig(path, dpi=110)
