@@ -75,13 +75,20 @@ class GoalEpisode:
     path_m: float
 
 
+def travel_m(records: dict) -> np.ndarray:
+    """Distance driven in each row's step (m); respawns and unit resets are not travel."""
+    n = len(records["time_s"])
+    xy = np.stack([records["x"], records["y"]], 1)
+    step = np.r_[0.0, np.hypot(*np.diff(xy, axis=0).T)] if n else np.zeros(0)
+    step[records["timed_out"] | records.get("unit_start", np.zeros(n, bool))] = 0.0
+    return step
+
+
 def goal_episodes(records: dict) -> list[GoalEpisode]:
     """Every finished goal of a run. The goal pursued in rows (s..e] is the row s-1's new goal."""
     n = len(records["time_s"])
     xy = np.stack([records["x"], records["y"]], 1)
-    step = np.r_[0.0, np.hypot(*np.diff(xy, axis=0).T)]
-    jump = records["timed_out"] | records.get("unit_start", np.zeros(n, bool))
-    step[jump] = 0.0  # respawns and resets are not travel
+    step = travel_m(records)
     starts_new = records.get("unit_start", np.zeros(n, bool))
     out = []
     start, t0, origin = 0, 0.0, xy[0] if n else None
@@ -163,7 +170,7 @@ def run_metrics(records: dict) -> dict[str, float]:
         "share_intimate": zone(-np.inf, INTIMATE_M),
         "share_personal": zone(INTIMATE_M, PERSONAL_M),
         "share_social": zone(PERSONAL_M, SOCIAL_M),
-        "path_length_m": float(sum(e.path_m for e in eps)),
+        "path_length_m": float(travel_m(records).sum()),
         "path_efficiency": float(np.mean(eff)) if eff else math.nan,
         "time_per_goal_s": float(np.mean([e.duration_s for e in reached])) if reached else math.nan,
         "risk_s_per_goal": ratio(n05, goals),
