@@ -81,6 +81,7 @@ def test_goal_episodes_path_efficiency_and_time_per_goal():
     rec["goal_reached"][29] = True
     rec["goal_x"][29:] = 0.0  # the next goal, then a timeout respawn
     rec["timed_out"][59] = True
+    rec["x"][59] = -5.0  # the respawn jump is not travel
     eps = M.goal_episodes(rec)
     assert [e.outcome for e in eps] == ["reached", "timeout"]
     assert eps[0].duration_s == pytest.approx(3.0)
@@ -89,6 +90,7 @@ def test_goal_episodes_path_efficiency_and_time_per_goal():
     # start at x = 0.1 (first row), travelled 2.9 m, straight line to the 0.3 m circle 2.9 m
     assert m["path_efficiency"] == pytest.approx(1.0, abs=1e-6)
     assert m["time_per_goal_s"] == pytest.approx(3.0)
+    assert m["path_length_m"] == pytest.approx(2.9)
 
 
 def test_alignment_error_uses_robot_yaw_plus_window_yaw():
