@@ -124,14 +124,18 @@ def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
 
     cond: Condition = get_condition(unit.condition, dict(settings.checkpoints).get(unit.condition))
     t_start = time.perf_counter()
-    policy = load_policy(cond.policy, **cond.policy_kwargs)
-    source = SOURCES[settings.source](
-        unit.world,
-        num_pedestrians=settings.num_pedestrians,
-        density_scale=settings.density_scale,
-        world_seed=settings.world_seed,
-        env_kwargs=cond.env_kwargs,
-    )
+    try:
+        policy = load_policy(cond.policy, **cond.policy_kwargs)
+        source = SOURCES[settings.source](
+            unit.world,
+            num_pedestrians=settings.num_pedestrians,
+            density_scale=settings.density_scale,
+            world_seed=settings.world_seed,
+            env_kwargs=cond.env_kwargs,
+        )
+    except Exception as err:  # a condition that cannot be built is reported missing, not fatal
+        _report(unit.uid, unit.steps)
+        return {"unit": unit.uid, "condition": unit.condition, "error": f"{type(err).__name__}: {err}"}
     try:
         inputs, _ = source.reset(unit.episode_seed)
         policy.reset()
@@ -232,12 +236,18 @@ def run(settings: EvalSettings, progress: bool = True) -> list[dict[str, Any]]:
         remaining = len(todo)
         while remaining:
             try:
-                results.append(pending.next(timeout=0.5))
+                s = pending.next(timeout=0.5)
                 remaining -= 1
-                s = results[-1]
-                bar.set_postfix_str(f"{s['unit']} {s['sim_min_per_wall_min']:.1f} sim-min/wall-min")
             except mp.TimeoutError:
-                pass
+                s = None
+            if s is not None and "error" in s:
+                if s["condition"] not in missing:
+                    log.warning("condition %r is missing: %s", s["condition"], s["error"])
+                    missing[s["condition"]] = f"could not be built: {s['error']}"
+                    write_manifest(settings, units, missing)
+            elif s is not None:
+                results.append(s)
+                bar.set_postfix_str(f"{s['unit']} {s['sim_min_per_wall_min']:.1f} sim-min/wall-min")
             while True:
                 try:
                     _, n = q.get_nowait()

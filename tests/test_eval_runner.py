@@ -75,3 +75,15 @@ def test_unknown_condition_is_refused(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--out", "unused", "--conditions", "Nav3"])
     assert "unknown condition" in capsys.readouterr().err
+
+
+def test_a_condition_that_cannot_be_built_is_reported_missing(tmp_path):
+    from avsn.evaluation.runner import run
+
+    ckpt = str(tmp_path / "no_such_checkpoint.pt")
+    s = EvalSettings(str(tmp_path), ("Attention",), ("island",), 0.1, (0,), segment_minutes=0.1,
+                     source="sim", checkpoints=(("Attention", ckpt),))  # fmt: skip
+    assert run(s, progress=False) == []
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert "could not be built" in manifest["missing_conditions"]["Attention"]
+    assert not (tmp_path / "units").exists()  # nothing was stored for it

@@ -92,7 +92,6 @@ class Nav2Policy(Policy):
         self.blocked_since: float | None = None
         self.behavior: Behavior | None = None
         self.recovery_index = 0
-        self.last_cmd = (0.0, 0.0)
         self.history: list[tuple[np.ndarray, float]] = []  # (pose, commanded linear) of recent steps
         self.contacts = np.zeros((0, 2))  # world points of the contact layer
 
@@ -119,7 +118,6 @@ class Nav2Policy(Policy):
         if self.goal is None or not np.allclose(goal, self.goal):
             self._new_goal(goal, t)
         v, w = self._drive(pose, t)
-        self.last_cmd = (float(v), float(w))
         self.history = [*self.history, (pose.copy(), float(v))][-CONTACT_STEPS:]
         return Command(None, float(v), float(w), codec.CENTER_WINDOW, 0)
 
