@@ -75,7 +75,7 @@ def distance_distributions(cells, path: Path):
         return None
     fig, axes = plt.subplots(1, len(worlds), figsize=(4.5 * len(worlds), 3.2), squeeze=False,
                              constrained_layout=True)  # fmt: skip
-    bins = np.linspace(0, 4, 41)
+    bins = np.linspace(-0.5, 4, 46)  # below 0: a pedestrian walking into the rover (they do not yield)
     for i, w in enumerate(worlds):
         ax = axes[0][i]
         for c in conds:
