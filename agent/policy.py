@@ -146,6 +146,20 @@ def _load_dreamer(**kwargs) -> Policy:
     return DreamerPolicy(**kwargs)
 
 
+@register_policy("nav2")
+def _load_nav2(**kwargs) -> Policy:
+    from .nav2.policy import make_nav2
+
+    return make_nav2(**kwargs)
+
+
+@register_policy("nav2_reverse")
+def _load_nav2_reverse(**kwargs) -> Policy:
+    from .nav2.policy import make_nav2_reverse
+
+    return make_nav2_reverse(**kwargs)
+
+
 @register_policy("goal_seek_scan")
 def _load_goal_seek_scan(**kwargs) -> Policy:
     from .scripted import GoalSeekScanPolicy
