@@ -148,6 +148,8 @@ def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
             policy_s += time.perf_counter() - t0
             inputs, info = source.step(cmd)
             rec.add(info)
+            if info["events"]["timed_out"]:  # respawned elsewhere: as the rl role does, start afresh
+                policy.reset()
             if (k + 1) % PROGRESS_EVERY == 0:
                 _report(unit.uid, PROGRESS_EVERY)
         _report(unit.uid, unit.steps % PROGRESS_EVERY)
