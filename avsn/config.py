@@ -176,7 +176,11 @@ def to_dict(obj: Any) -> Any:
 
 
 def override(obj: T, assignments: list[str]) -> T:
-    """Apply ``["a.b=1", "c=[1,2]"]`` (values parsed as YAML) and re-validate."""
+    """Apply ``["a.b=1", "c=[1,2]"]`` (values parsed as YAML) and re-validate.
+
+    A step through a list names an element by its index or, for a list of named entries, by
+    its ``name``: ``roles.rl.params.policy=nav2`` (the role called "rl") or ``roles.3.rate_hz=5``.
+    """
     data = to_dict(obj)
     for item in assignments:
         if "=" not in item:
@@ -185,10 +189,31 @@ def override(obj: T, assignments: list[str]) -> T:
         node = data
         parts = key.strip().split(".")
         for p in parts[:-1]:
-            if not isinstance(node, dict) or p not in node:
-                raise ConfigError(key, "no such key", "<command line>")
-            node = node[p]
+            node = _child(node, p, key)
+        if isinstance(node, list):
+            index = _list_index(node, parts[-1], key)
+            node[index] = yaml.safe_load(raw)
+            continue
         if not isinstance(node, dict) or parts[-1] not in node:
             raise ConfigError(key, "no such key", "<command line>")
         node[parts[-1]] = yaml.safe_load(raw)
     return from_dict(type(obj), data, source="<command line>")
+
+
+def _list_index(node: list, part: str, key: str) -> int:
+    if part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
+        return int(part)
+    names = [e.get("name") for e in node if isinstance(e, dict)]
+    if part in names:
+        return names.index(part)
+    raise ConfigError(
+        key, f"no element {part!r} (indices 0..{len(node) - 1}, names {names})", "<command line>"
+    )
+
+
+def _child(node, part: str, key: str):
+    if isinstance(node, list):
+        return node[_list_index(node, part, key)]
+    if not isinstance(node, dict) or part not in node:
+        raise ConfigError(key, "no such key", "<command line>")
+    return node[part]

@@ -88,3 +88,27 @@ def test_override_parses_yaml_values_and_rejects_unknown_keys():
     assert cfg2.inner.rate_hz == 5.0 and cfg2.sizes == (4, 5)
     with pytest.raises(ConfigError, match="no such key"):
         override(cfg, ["inner.nope=1"])
+
+
+@dataclasses.dataclass(frozen=True)
+class Named:
+    name: str
+    rate_hz: float = 1.0
+    params: dict[str, str] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    roles: list[Named] = dataclasses.field(default_factory=list)
+    sizes: tuple[int, ...] = (1, 2)
+
+
+def test_override_steps_through_lists_by_index_or_by_name():
+    run = from_dict(Run, {"roles": [{"name": "sim"}, {"name": "rl", "params": {"policy": "a"}}]})
+    out = override(run, ["roles.rl.params.policy=nav2", "roles.0.rate_hz=5", "sizes.1=7"])
+    assert out.roles[1].params == {"policy": "nav2"} and out.roles[0].rate_hz == 5.0 and out.sizes == (1, 7)
+    assert run.roles[1].params == {"policy": "a"}  # the original is untouched
+    with pytest.raises(ConfigError, match="no element 'fusion'"):
+        override(run, ["roles.fusion.rate_hz=1"])
+    with pytest.raises(ConfigError, match="no element '5'"):
+        override(run, ["roles.5.rate_hz=1"])
