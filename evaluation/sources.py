@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from avsn.agent.action_codec import pan_chosen
 from avsn.agent.policy import Command, policy_inputs
 
 
@@ -95,7 +96,8 @@ class SimulatorSource:
 
     def step(self, cmd: Command):
         linear, angular = float(np.float32(cmd.linear_mps)), float(np.float32(cmd.angular_radps))
-        r = self.sim.step(linear, angular, panned=cmd.pan != 0, windows=(), fisheye=False)
+        panned = pan_chosen(cmd.action_index, cmd.pan)
+        r = self.sim.step(linear, angular, panned=panned, windows=(), fisheye=False)
         index = -1 if cmd.action_index is None else int(cmd.action_index)
         command = {"linear_mps": linear, "angular_radps": angular, "vis_window": int(cmd.vis_window),
                    "pan": int(cmd.pan), "action_index": index}  # fmt: skip
@@ -103,31 +105,9 @@ class SimulatorSource:
         return dict(info["sensors"]), info
 
     def _info(self, r, command):
-        t = r.truth
-        return {
-            "sensors": {
-                "lidar_m": np.asarray(r.frame.lidar_m, np.float32),
-                "pose": np.asarray(t.robot_pose, np.float64),
-                "goal_xy": np.asarray(t.goal_xy, np.float32),
-                "sim_time_s": float(t.time_s),
-            },
-            "reward_terms": {k: float(v) for k, v in r.reward.as_dict().items()},
-            "truth": {
-                "time_s": float(t.time_s),
-                "step": int(t.step),
-                "episode": int(t.episode) - self._base,
-                "goals_reached": int(t.goals_reached),
-                "robot_pose": np.asarray(t.robot_pose, np.float64),
-                "goal_xy": np.asarray(t.goal_xy, np.float64),
-                "ped_xy": np.asarray(t.ped_xy, np.float64),
-                "ped_vel": np.asarray(t.ped_vel, np.float64),
-                "ped_dist_m": np.asarray(t.ped_dist_m, np.float64),
-                "ped_contact": np.asarray(t.ped_contact, bool),
-                "blocked": bool(t.blocked),
-            },
-            "events": {"goal_reached": bool(r.goal_reached), "timed_out": bool(r.timed_out)},
-            "command": command,
-        }
+        from avsn.sim.simulator import step_info
+
+        return step_info(r, command, self._base)
 
     def close(self) -> None:
         self.sim.close()

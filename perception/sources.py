@@ -34,7 +34,27 @@ def to_fisheye_frame(bgr: np.ndarray, size_px: int = cm.FISHEYE_SIZE_PX) -> np.n
     return cv2.cvtColor(sq, cv2.COLOR_BGR2RGB)
 
 
-class VideoSource:
+class _CaptureSource:
+    """A cv2.VideoCapture behind ``read()``: the next RGB fisheye frame, or None when none comes."""
+
+    cap: cv2.VideoCapture
+    index = -1  # frames delivered so far - 1 (fisheye_frame.source_index)
+
+    def _grab(self) -> tuple[bool, np.ndarray | None]:
+        return self.cap.read()
+
+    def read(self) -> np.ndarray | None:
+        ok, bgr = self._grab()
+        if not ok:
+            return None
+        self.index += 1
+        return to_fisheye_frame(bgr)
+
+    def close(self) -> None:
+        self.cap.release()
+
+
+class VideoSource(_CaptureSource):
     """Frames of a video file, in order; at the end it starts over (``loop``) or is exhausted."""
 
     kind = 1  # fisheye_frame.source_kind
@@ -49,22 +69,15 @@ class VideoSource:
             raise SourceError(f"video source: OpenCV cannot open {self.path}")
         self.index = -1
 
-    def read(self) -> np.ndarray | None:
-        """The next RGB frame, or None when the file is exhausted (and not looping)."""
+    def _grab(self):
         ok, bgr = self.cap.read()
         if not ok and self.loop and self.index >= 0:
             self.cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
             ok, bgr = self.cap.read()
-        if not ok:
-            return None
-        self.index += 1
-        return to_fisheye_frame(bgr)
-
-    def close(self) -> None:
-        self.cap.release()
+        return ok, bgr
 
 
-class CameraSource:
+class CameraSource(_CaptureSource):
     """A cv2 camera by index (V4L2 on Linux)."""
 
     kind = 2
@@ -74,13 +87,3 @@ class CameraSource:
         if not self.cap.isOpened():
             raise SourceError(f"camera source: OpenCV cannot open camera {index}")
         self.index = -1
-
-    def read(self) -> np.ndarray | None:
-        ok, bgr = self.cap.read()
-        if not ok:
-            return None
-        self.index += 1
-        return to_fisheye_frame(bgr)
-
-    def close(self) -> None:
-        self.cap.release()

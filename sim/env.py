@@ -45,7 +45,7 @@ from avsn.perception.view import WindowView
 from avsn.sim import camera_model as cm
 from avsn.sim.config import CurriculumConfig, SimConfig, WorldConfig
 from avsn.sim.layout import load_world
-from avsn.sim.simulator import Simulator, StepResult
+from avsn.sim.simulator import Simulator, StepResult, step_info
 
 CameraPath = Literal["fast", "fisheye"]
 WORLD_ENV_IDS = {"inspection": "avsn/Inspection-v0", "island": "avsn/Island-v0",
@@ -219,28 +219,4 @@ class AVSNEnv(gym.Env):
                            p.velocities)  # fmt: skip
 
     def _info(self, result: StepResult, command: dict) -> dict[str, Any]:
-        t = result.truth
-        return {
-            "sensors": {
-                "lidar_m": np.asarray(result.frame.lidar_m, np.float32),
-                "pose": np.asarray(t.robot_pose, np.float64),
-                "goal_xy": np.asarray(t.goal_xy, np.float32),
-                "sim_time_s": float(t.time_s),
-            },
-            "reward_terms": {k: float(v) for k, v in result.reward.as_dict().items()},
-            "truth": {
-                "time_s": float(t.time_s),
-                "step": int(t.step),
-                "episode": int(t.episode) - self._episode_base,
-                "goals_reached": int(t.goals_reached),
-                "robot_pose": np.asarray(t.robot_pose, np.float64).copy(),
-                "goal_xy": np.asarray(t.goal_xy, np.float64).copy(),
-                "ped_xy": np.asarray(t.ped_xy, np.float64).copy(),
-                "ped_vel": np.asarray(t.ped_vel, np.float64).copy(),
-                "ped_dist_m": np.asarray(t.ped_dist_m, np.float64).copy(),
-                "ped_contact": np.asarray(t.ped_contact, bool).copy(),
-                "blocked": bool(t.blocked),
-            },
-            "events": {"goal_reached": bool(result.goal_reached), "timed_out": bool(result.timed_out)},
-            "command": command,
-        }
+        return step_info(result, command, self._episode_base)

@@ -352,3 +352,34 @@ class Simulator:
     @staticmethod
     def _zero_reward() -> RewardTerms:
         return RewardTerms(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def step_info(result: StepResult, command: dict, episode_base: int = 0) -> dict:
+    """A step as the environments' ``info`` (sensors, reward_terms, truth, events, command):
+    plain numpy values and private copies, so vector environments can pickle it. The gymnasium
+    environment and the evaluation's simulator-only source both use it, so their records agree."""
+    t = result.truth
+    return {
+        "sensors": {
+            "lidar_m": np.array(result.frame.lidar_m, np.float32),
+            "pose": np.array(t.robot_pose, np.float64),
+            "goal_xy": np.array(t.goal_xy, np.float32),
+            "sim_time_s": float(t.time_s),
+        },
+        "reward_terms": {k: float(v) for k, v in result.reward.as_dict().items()},
+        "truth": {
+            "time_s": float(t.time_s),
+            "step": int(t.step),
+            "episode": int(t.episode) - episode_base,
+            "goals_reached": int(t.goals_reached),
+            "robot_pose": np.array(t.robot_pose, np.float64),
+            "goal_xy": np.array(t.goal_xy, np.float64),
+            "ped_xy": np.array(t.ped_xy, np.float64),
+            "ped_vel": np.array(t.ped_vel, np.float64),
+            "ped_dist_m": np.array(t.ped_dist_m, np.float64),
+            "ped_contact": np.array(t.ped_contact, bool),
+            "blocked": bool(t.blocked),
+        },
+        "events": {"goal_reached": bool(result.goal_reached), "timed_out": bool(result.timed_out)},
+        "command": command,
+    }

@@ -30,8 +30,8 @@ roles:
 """
 
 
-def observation(frame_id, block, valid=True):
-    data = {
+def observation_data():
+    return {
         "fused_image": np.zeros((96, 96, 3), np.uint8),
         "heat_vector": np.zeros(192, np.float32),
         "vis_window": np.int32(2),
@@ -40,7 +40,10 @@ def observation(frame_id, block, valid=True):
         "velocities": np.zeros(2, np.float32),
         "inputs_fresh": np.uint8(1),
     }
-    block.write(data if valid else None, frame_id=frame_id, valid=valid)
+
+
+def observation(frame_id, block, valid=True):
+    block.write(observation_data() if valid else None, frame_id=frame_id, valid=valid)
 
 
 def test_rl_answers_then_stops_on_stale_and_invalid_observations(tmp_path, monkeypatch):
@@ -205,15 +208,7 @@ def test_rl_resets_the_policy_when_the_sim_episode_changes():
     resets, written = [], []
     role.policy.reset = lambda: resets.append(len(written))
     role.write = lambda block, data, **kw: written.append((block, data))
-    obs = {
-        "fused_image": np.zeros((96, 96, 3), np.uint8),
-        "heat_vector": np.zeros(192, np.float32),
-        "vis_window": np.int32(2),
-        "imu": np.zeros(3, np.float32),
-        "target": np.array([5.0, 0.0], np.float32),
-        "velocities": np.zeros(2, np.float32),
-        "inputs_fresh": np.uint8(1),
-    }
+    obs = observation_data()
     for k, episode in enumerate([0, 0, 1, 1, 1, 4]):
         truth = _snapshot(k, {"episode": np.int64(episode)})
         role.step({"r1_observation": _snapshot(k, obs), "world_truth": truth})
