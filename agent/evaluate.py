@@ -11,9 +11,8 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from . import gridworld
 from .policy import load_policy
-from .trainer import as_dict_obs
+from .trainer import as_dict_obs, register_envs
 
 
 def evaluate(
@@ -24,7 +23,7 @@ def evaluate(
     greedy: bool = False,
     progress: bool = True,
 ) -> list[float]:
-    gridworld.register()
+    register_envs()
     env = gym.make(env_id)
     policy = load_policy("dreamer", checkpoint=checkpoint, greedy=greedy, threads=1)
     returns = []

@@ -27,6 +27,19 @@ class ReplayError(ValueError):
     """Bad input to the replay (names the key and what was expected); stored data is left intact."""
 
 
+def replay_bytes(spec: dict[str, ObsKey], capacity: int) -> int:
+    """Bytes that a replay of ``capacity`` steps preallocates (observations, action, reward, flags)."""
+    per_step = 8 + 4 + len(FLAG_KEYS)
+    for key in spec.values():
+        if key.kind == "image":
+            per_step += int(np.prod(key.shape))
+        elif key.kind == "discrete":
+            per_step += 8
+        else:
+            per_step += 4 * int(np.prod(key.shape))
+    return per_step * capacity
+
+
 class Replay:
     def __init__(self, spec: dict[str, ObsKey], num_envs: int, capacity: int):
         if capacity < num_envs:
@@ -34,6 +47,14 @@ class Replay:
         self.spec, self.num_envs = spec, num_envs
         self.slots = capacity // num_envs
         e, c = num_envs, self.slots
+        need = replay_bytes(spec, capacity)
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        if need > have:
+            raise ReplayError(
+                f"replay capacity={capacity} steps needs {need / 2**30:.1f} GiB, more than this machine's "
+                f"{have / 2**30:.1f} GiB of memory; choose a smaller replay size (e.g. --replay-size "
+                f"{max(num_envs, int(capacity * have / need / 2))})"
+            )
         self.data: dict[str, np.ndarray] = {}
         for k, key in spec.items():
             if key.kind == "image":

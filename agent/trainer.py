@@ -87,8 +87,15 @@ class Ratio:
         return repeats
 
 
-def make_vector_env(env_id: str, num_envs: int) -> gym.vector.VectorEnv:
+def register_envs() -> None:
+    """Make every id the agent may be given known to gymnasium: the pixel grids and avsn/*-v0."""
+    import avsn.sim  # noqa: F401  (registers avsn/Inspection-v0, avsn/Island-v0, avsn/Construction-v0)
+
     gridworld.register()
+
+
+def make_vector_env(env_id: str, num_envs: int) -> gym.vector.VectorEnv:
+    register_envs()
     fns = [functools.partial(gym.make, env_id) for _ in range(num_envs)]  # picklable, unlike lambdas
     return gym.vector.SyncVectorEnv(fns, autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP)
 

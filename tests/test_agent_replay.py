@@ -74,3 +74,13 @@ def test_save_and_load_round_trip(tmp_path):
     with pytest.raises(ReplayError, match="slots"):
         wrong.load(tmp_path / "r.npz")
     assert wrong.filled == 0
+
+
+def test_a_replay_larger_than_memory_is_refused_with_the_size_named():
+    from avsn.agent.replay import replay_bytes
+
+    avsn_obs = {"fused_image": ObsKey("image", (96, 96, 3)), "heat_vector": ObsKey("vector", (192,))}
+    # per step: 27648 image bytes + 768 heat bytes + action 8 + reward 4 + 3 flags
+    assert replay_bytes(avsn_obs, 10) == 10 * (27648 + 768 + 8 + 4 + 3)
+    with pytest.raises(ReplayError, match=r"capacity=1000000000 steps needs .* GiB.*--replay-size"):
+        Replay(avsn_obs, 4, 1_000_000_000)  # 28 TB
