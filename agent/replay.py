@@ -27,16 +27,26 @@ class ReplayError(ValueError):
     """Bad input to the replay (names the key and what was expected); stored data is left intact."""
 
 
-def replay_bytes(spec: dict[str, ObsKey], capacity: int) -> int:
-    """Bytes that a replay of ``capacity`` steps preallocates (observations, action, reward, flags)."""
-    per_step = 8 + 4 + len(FLAG_KEYS)
-    for key in spec.values():
+def step_fields(spec: dict[str, ObsKey]) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Per-step shape and dtype of every stored array: the observation keys, action, reward, flags."""
+    fields = {}
+    for k, key in spec.items():
         if key.kind == "image":
-            per_step += int(np.prod(key.shape))
+            fields[k] = (key.shape, np.dtype(np.uint8))
         elif key.kind == "discrete":
-            per_step += 8
+            fields[k] = ((), np.dtype(np.int64))
         else:
-            per_step += 4 * int(np.prod(key.shape))
+            fields[k] = (key.shape, np.dtype(np.float32))
+    fields["action"] = ((), np.dtype(np.int64))
+    fields["reward"] = ((), np.dtype(np.float32))
+    for k in FLAG_KEYS:
+        fields[k] = ((), np.dtype(bool))
+    return fields
+
+
+def replay_bytes(spec: dict[str, ObsKey], capacity: int) -> int:
+    """Bytes that a replay of ``capacity`` steps preallocates."""
+    per_step = sum(int(np.prod(shape)) * dtype.itemsize for shape, dtype in step_fields(spec).values())
     return per_step * capacity
 
 
@@ -55,18 +65,7 @@ class Replay:
                 f"{have / 2**30:.1f} GiB of memory; choose a smaller replay size (e.g. --replay-size "
                 f"{max(num_envs, int(capacity * have / need / 2))})"
             )
-        self.data: dict[str, np.ndarray] = {}
-        for k, key in spec.items():
-            if key.kind == "image":
-                self.data[k] = np.zeros((e, c, *key.shape), np.uint8)
-            elif key.kind == "discrete":
-                self.data[k] = np.zeros((e, c), np.int64)
-            else:
-                self.data[k] = np.zeros((e, c, *key.shape), np.float32)
-        self.data["action"] = np.zeros((e, c), np.int64)
-        self.data["reward"] = np.zeros((e, c), np.float32)
-        for k in FLAG_KEYS:
-            self.data[k] = np.zeros((e, c), bool)
+        self.data = {k: np.zeros((e, c, *shape), dtype) for k, (shape, dtype) in step_fields(spec).items()}
         self.pos = 0  # next slot to write (shared by all streams)
         self.filled = 0  # stored steps per stream
 

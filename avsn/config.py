@@ -189,31 +189,22 @@ def override(obj: T, assignments: list[str]) -> T:
         node = data
         parts = key.strip().split(".")
         for p in parts[:-1]:
-            node = _child(node, p, key)
-        if isinstance(node, list):
-            index = _list_index(node, parts[-1], key)
-            node[index] = yaml.safe_load(raw)
-            continue
-        if not isinstance(node, dict) or parts[-1] not in node:
-            raise ConfigError(key, "no such key", "<command line>")
-        node[parts[-1]] = yaml.safe_load(raw)
+            node = node[_slot(node, p, key)]
+        node[_slot(node, parts[-1], key)] = yaml.safe_load(raw)
     return from_dict(type(obj), data, source="<command line>")
 
 
-def _list_index(node: list, part: str, key: str) -> int:
-    if part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
-        return int(part)
-    names = [e.get("name") for e in node if isinstance(e, dict)]
-    if part in names:
-        return names.index(part)
-    raise ConfigError(
-        key, f"no element {part!r} (indices 0..{len(node) - 1}, names {names})", "<command line>"
-    )
-
-
-def _child(node, part: str, key: str):
+def _slot(node, part: str, key: str) -> int | str:
+    """The index (list) or key (dict) that ``part`` names in ``node``; ConfigError if none."""
     if isinstance(node, list):
-        return node[_list_index(node, part, key)]
+        if part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
+            return int(part)
+        names = [e.get("name") for e in node if isinstance(e, dict)]
+        if part in names:
+            return names.index(part)
+        raise ConfigError(
+            key, f"no element {part!r} (indices 0..{len(node) - 1}, names {names})", "<command line>"
+        )
     if not isinstance(node, dict) or part not in node:
         raise ConfigError(key, "no such key", "<command line>")
-    return node[part]
+    return part
