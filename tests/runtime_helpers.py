@@ -51,7 +51,9 @@ class Run:
             try:
                 self.manifest = read_manifest(self.run_id)
                 self.layout = layout_from_dict(self.manifest["layout"])
-                if "control" in {n.split(".")[-1] for n in list_segments(self.run_id)}:
+                # the supervisor creates blocks one by one after the manifest: wait for all of them
+                # (control alone may come before the block a test reads next)
+                if set(self.manifest["segments"]) <= set(list_segments(self.run_id)):
                     return self.manifest
             except Exception:
                 pass

@@ -85,12 +85,11 @@ def test_bad_config_exits_2_names_it_and_creates_nothing(tmp_path, monkeypatch, 
     text, words = BAD_CONFIGS[case]
     path = tmp_path / "bad.yaml"
     path.write_text(text)
-    before = set(list_segments())
     run_id = unique_run_id("bad")
     res = cli("supervisor", "start", "--config", str(path), "--run-id", run_id, "--duration", "1")
     assert res.returncode == 2, res.stderr
     assert words in res.stderr
-    assert set(list_segments()) == before
+    assert list_segments(run_id) == []
     assert not (tmp_path / "runs" / run_id).exists()
 
 
@@ -106,11 +105,13 @@ def test_bad_config_exits_2_names_it_and_creates_nothing(tmp_path, monkeypatch, 
 )
 def test_bad_arguments_exit_2(tmp_path, monkeypatch, args, words):
     monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
-    before = set(list_segments())
-    res = cli("supervisor", "start", "--config", str(write_config(tmp_path)), "--duration", "1", *args)
+    # a run id of our own (a later --run-id in args wins) so that only this run's segments count
+    run_id = unique_run_id("badarg")
+    config = str(write_config(tmp_path))
+    res = cli("supervisor", "start", "--config", config, "--run-id", run_id, "--duration", "1", *args)
     assert res.returncode == 2, res.stderr
     assert words in res.stderr
-    assert set(list_segments()) == before
+    assert list_segments(run_id) == []
 
 
 def test_proc_refuses_unknown_run_and_unknown_role(tmp_path, monkeypatch):
