@@ -305,9 +305,11 @@ class Simulator:
         eye = np.array([s.x, s.y, s.z]) + rot @ np.array([c.camera_forward_m, 0.0, c.camera_height_m])
         return eye, rot
 
-    def render_windows(self, indices: Sequence[int]) -> dict[int, Image]:
+    def render_windows(self, indices: Sequence[int], size_px: int | None = None) -> dict[int, Image]:
+        """Pinhole windows ``indices`` at ``size_px`` (default: the fast-path size); same field of view
+        at every size, so a 160 px window is the contract's window whatever the fast path uses."""
         eye, rot = self.camera_pose()
-        size = self.window_size_px
+        size = self.window_size_px if size_px is None else int(size_px)
         return {int(k): self.cameras.render_window(eye, rot, int(k), size) for k in dict.fromkeys(indices)}
 
     def render_fisheye(self) -> Image:
