@@ -11,6 +11,8 @@ import sys
 
 TRAINERS = {
     "agent": "avsn.agent.train",
+    "attention": "avsn.perception.attention.train",
+    "detector": "avsn.perception.persondet.train",
 }
 
 
