@@ -176,3 +176,14 @@ def make_detector(name: str, **params) -> Detector:
         return _DETECTORS[name](**params)
     except TypeError as e:
         raise DetectorError(f"detector {name!r}: bad parameters {sorted(params)} ({e})") from e
+
+
+# what ``detector: auto`` means for a frame: the renderer's mask where there is one (sim), else a
+# detector that works on camera images
+AUTO_WITH_MASK, AUTO_WITHOUT_MASK = "sim", "hog"
+
+
+def resolve_detector_name(name: str, has_person_mask: bool) -> str:
+    if name != "auto":
+        return name
+    return AUTO_WITH_MASK if has_person_mask else AUTO_WITHOUT_MASK

@@ -32,6 +32,7 @@ import numpy as np
 from avsn.runtime.role import Role
 from avsn.sim import camera_model as cm
 
+from .detectors import resolve_detector_name
 from .fusion import FusionConfig
 from .lut_bank import LutBank
 from .pipeline import Perception, rectified_view
@@ -138,10 +139,15 @@ class FusionRole(Role):
         self.has_state = "robot_state" in blocks
         if self.has_state:
             self.inputs.append("robot_state")
-        for feedback in ("r1_action", "attention_heatmap"):
-            if feedback in blocks:
-                self.inputs.append(feedback)
-                self.latest_inputs.add(feedback)
+        if "r1_action" in blocks:  # feedback from downstream: never waited for
+            self.inputs.append("r1_action")
+            self.latest_inputs.add("r1_action")
+        if "attention_heatmap" in blocks:
+            self.inputs.append("attention_heatmap")
+            # in lockstep the heatmap of the same frame is waited for (attention_inference answers
+            # every frame there), so a lockstep run is reproducible; in realtime it is the latest
+            if ctx.clock != "lockstep":
+                self.latest_inputs.add("attention_heatmap")
         self.window = cm.CENTER_WINDOW
         self._perception: dict[tuple[str, str], Perception] = {}
 
@@ -154,7 +160,7 @@ class FusionRole(Role):
 
     def _perception_for(self, has_ids: bool, has_depth: bool) -> Perception:
         p = self.params
-        det = p.detector if p.detector != "auto" else ("sim" if has_ids else "hog")
+        det = resolve_detector_name(p.detector, has_ids)
         depth = p.depth if p.depth != "auto" else ("sim" if has_depth else "none")
         key = (det, depth)
         if key not in self._perception:

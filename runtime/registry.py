@@ -17,7 +17,7 @@ ROLE_KINDS: dict[str, str] = {
     # the AVSN pipeline (ARCHITECTURE.md "Data flow"); modules provided by their parts
     "sim": "avsn.sim.role:SimRole",
     "frame_acquisition": "avsn.perception.roles:FrameAcquisitionRole",
-    "attention_inference": "avsn.perception.roles:AttentionInferenceRole",
+    "attention_inference": "avsn.perception.attention.role:AttentionInferenceRole",
     "fusion": "avsn.perception.roles:FusionRole",
     "rl": "avsn.agent.role:RLRole",
 }

@@ -37,8 +37,9 @@ from gymnasium import spaces
 from avsn.agent import action_codec as codec
 from avsn.agent.policy import Command
 from avsn.config import load_yaml
+from avsn.perception.detectors import make_detector
 from avsn.perception.fusion import FUSED_SIZE_PX, HEAT_VECTOR_DIM, FusionConfig
-from avsn.perception.heat import check_heat_source
+from avsn.perception.heat import check_heat_source, make_attention_heat
 from avsn.perception.lut_bank import LutBank
 from avsn.perception.pipeline import Perception, observation, rectified_view
 from avsn.perception.view import WindowView
@@ -112,6 +113,8 @@ class AVSNEnv(gym.Env):
         fusion: FusionConfig | None = None,
         lut_cache_dir: str | None = None,
         render_mode: str | None = None,
+        heat_weights: str | None = None,
+        heat_period_s: float = 0.2,
     ):
         if camera not in ("fast", "fisheye"):
             raise ValueError(f"camera must be 'fast' or 'fisheye', got {camera!r}")
@@ -122,6 +125,15 @@ class AVSNEnv(gym.Env):
         self.fixed_gaze = bool(fixed_gaze)
         self.render_mode = render_mode
         self.perception = Perception(detector, depth, fusion, detector_params, depth_params)
+        # the center-view attention has a detector of its own: its noise must not shift the
+        # selected view's (same seed, same boxes with heat on or off)
+        self.attention = (
+            make_attention_heat(
+                make_detector(detector, **(detector_params or {})), heat_weights, heat_period_s
+            )
+            if self.heat == "attention"
+            else None
+        )
         self.bank = LutBank(cache_dir=lut_cache_dir) if camera == "fisheye" else None
         fisheye = camera == "fisheye"
         self.sim = Simulator(
@@ -138,6 +150,7 @@ class AVSNEnv(gym.Env):
         self.episode_seed: int | None = None
         self._episode_base = 0
         self._last_view: WindowView | None = None
+        self._heat_episode: int | None = None
         self.last_percept = None
 
     # ------------------------------------------------------------------ gym API
@@ -149,6 +162,7 @@ class AVSNEnv(gym.Env):
         self.episode_seed = int(seed)
         self.vis_window = codec.CENTER_WINDOW
         self.perception.reset(self.episode_seed)
+        self._heat_episode = None  # the attention history restarts with the first frame
         result = self.sim.reset(self.episode_seed)
         if explicit_seed:  # truth["episode"] counts from the last seeded reset (same seed, same info)
             self._episode_base = result.truth.episode
@@ -209,10 +223,27 @@ class AVSNEnv(gym.Env):
         fe = result.frame.fisheye
         return rectified_view(self.bank, fe.rgb, fe.depth_m, fe.person_id, self.vis_window)
 
+    def _center_view(self, result: StepResult) -> WindowView:
+        """The 160 px center window the attention model reads (as the attention_inference role)."""
+        if self.camera == "fast":
+            img = self.sim.render_windows([cm.CENTER_WINDOW], size_px=cm.WINDOW_SIZE_PX)[cm.CENTER_WINDOW]
+            return WindowView(img.rgb, img.depth_m, img.person_id)
+        fe = result.frame.fisheye
+        return rectified_view(self.bank, fe.rgb, None, fe.person_id, cm.CENTER_WINDOW)
+
+    def _heatmap(self, result: StepResult) -> np.ndarray | None:
+        if self.attention is None:
+            return None
+        if result.truth.episode != self._heat_episode:  # a respawn: the history starts again
+            self.attention.reset(self.episode_seed)
+            self._heat_episode = result.truth.episode
+        self.attention.update(result.truth.time_s, self._center_view(result))
+        return self.attention.heatmap96
+
     def _observe(self, result: StepResult) -> dict[str, Any]:
         view = self._view(result)
         self._last_view = view
-        percept = self.perception.perceive(view, self.vis_window, heatmap=None)
+        percept = self.perception.perceive(view, self.vis_window, heatmap=self._heatmap(result))
         self.last_percept = percept  # detections and raw channels of the latest frame (inspection, tools)
         p = result.proprio
         return observation(percept.fused_image, percept.heat_vector, self.vis_window, p.imu, p.target,
