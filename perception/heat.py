@@ -32,7 +32,7 @@ def load_attention_predictor(weights: str | None = None):
 
     try:
         return HeatmapPredictor.load(weights)
-    except (OSError, ValueError, RuntimeError, KeyError) as e:
+    except (ImportError, OSError, ValueError, RuntimeError, KeyError) as e:
         where = weights or "the shipped weights"
         raise HeatSourceUnavailable(
             f"heat='attention': cannot load the attention model from {where} ({e}); train one with "

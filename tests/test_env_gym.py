@@ -117,8 +117,8 @@ def test_options_reach_the_simulator():
         assert len(e.sim.layout.circles) + len(e.sim.layout.rects) <= 4  # only the boundary walls remain
     finally:
         e.close()
-    with pytest.raises(HeatSourceUnavailable, match="issue 7"):
-        AVSNEnv("inspection", heat="attention")
+    with pytest.raises(HeatSourceUnavailable, match="no_such_weights.pt"):
+        AVSNEnv("inspection", heat="attention", heat_weights="/nonexistent/no_such_weights.pt")
     with pytest.raises(ValueError, match="camera"):
         AVSNEnv("inspection", camera="stereo")
 
