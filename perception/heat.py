@@ -28,9 +28,9 @@ def check_heat_source(name: str) -> str:
 
 def load_attention_predictor(weights: str | None = None):
     """The attention model's :class:`HeatmapPredictor` (``weights`` None: the shipped CPU preset)."""
-    from .attention.inference import HeatmapPredictor
-
     try:
+        from .attention.inference import HeatmapPredictor
+
         return HeatmapPredictor.load(weights)
     except (ImportError, OSError, ValueError, RuntimeError, KeyError) as e:
         where = weights or "the shipped weights"

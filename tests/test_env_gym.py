@@ -117,7 +117,7 @@ def test_options_reach_the_simulator():
         assert len(e.sim.layout.circles) + len(e.sim.layout.rects) <= 4  # only the boundary walls remain
     finally:
         e.close()
-    with pytest.raises(HeatSourceUnavailable, match="no_such_weights.pt"):
+    with pytest.raises(HeatSourceUnavailable, match="no_such_weights"):
         AVSNEnv("inspection", heat="attention", heat_weights="/nonexistent/no_such_weights.pt")
     with pytest.raises(ValueError, match="camera"):
         AVSNEnv("inspection", camera="stereo")
