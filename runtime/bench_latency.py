@@ -550,7 +550,9 @@ def pipeline(config: str | None, seconds: float) -> dict:
             time.sleep(0.05)
         last = {n: -1 for n in blocks}
         samples = {n: [] for n in blocks}
-        t_end = time.monotonic() + seconds
+        valid = dict.fromkeys(blocks, 0)
+        t_start = time.monotonic()
+        t_end = t_start + seconds
         while time.monotonic() < t_end:
             for n, b in blocks.items():
                 number = b.latest_meta()[0]
@@ -558,8 +560,11 @@ def pipeline(config: str | None, seconds: float) -> dict:
                     s = b.read()
                     if s is not None:
                         last[n] = s.seq
-                        samples[n].append(s.publish_ns - s.capture_ns)
+                        valid[n] += int(s.valid)
+                        if s.valid:
+                            samples[n].append(s.publish_ns - s.capture_ns)
             time.sleep(0.0005)
+        elapsed = time.monotonic() - t_start
     finally:
         for b in blocks.values():
             b.close()
@@ -570,7 +575,9 @@ def pipeline(config: str | None, seconds: float) -> dict:
             sup.kill()
         for name in list_segments(run_id):
             unlink_segment(name)
-    return {n: {"samples": len(v), **_stats(v)} for n, v in samples.items()}
+    # rate_hz: valid publications per second, as sampled (a block published faster than the
+    # 0.5 ms sampling loop would be undercounted; the pipeline's blocks run at 5-10 Hz)
+    return {n: {"samples": len(v), "rate_hz": valid[n] / elapsed, **_stats(v)} for n, v in samples.items()}
 
 
 # ---------------------------------------------------------------------- report
@@ -618,12 +625,13 @@ def render(results: dict) -> str:
     if "pipeline" in results:
         lines += [
             "",
-            f"{'BLOCK':<26}{'SAMPLES':>8}{'P50_US':>10}{'P99_US':>10}{'MAX_US':>10}"
-            "  (capture_ns -> publish_ns)",
+            f"{'BLOCK':<26}{'SAMPLES':>8}{'RATE_HZ':>8}{'P50_US':>10}{'P99_US':>10}{'MAX_US':>10}"
+            "  (valid publications; capture_ns -> publish_ns)",
         ]
         for n, s in results["pipeline"].items():
             lines.append(
-                f"{n:<26}{s['samples']:>8}{_fmt(s, 'p50'):>10}{_fmt(s, 'p99'):>10}{_fmt(s, 'max'):>10}"
+                f"{n:<26}{s['samples']:>8}{_fmt(s, 'rate_hz'):>8}{_fmt(s, 'p50'):>10}{_fmt(s, 'p99'):>10}"
+                f"{_fmt(s, 'max'):>10}"
             )
     if results.get("targets"):
         lines += ["", "targets:"]
@@ -658,10 +666,15 @@ def markdown(results: dict) -> str:
     if extra:
         lines += ["", *[f"- {ln}" for ln in extra]]
     if "pipeline" in results:
-        lines += ["", "| block | samples | capture->publish p50 | p99 | max |", "|---|---:|---:|---:|---:|"]
+        lines += [
+            "",
+            "| block | valid samples | rate Hz | capture->publish p50 | p99 | max |",
+            "|---|---:|---:|---:|---:|---:|",
+        ]
         for n, st in results["pipeline"].items():
             lines.append(
-                f"| {n} | {st['samples']} | {_fmt(st, 'p50')} | {_fmt(st, 'p99')} | {_fmt(st, 'max')} |"
+                f"| {n} | {st['samples']} | {_fmt(st, 'rate_hz')} | {_fmt(st, 'p50')} | {_fmt(st, 'p99')} "
+                f"| {_fmt(st, 'max')} |"
             )
     if results.get("targets"):
         lines += ["", "Targets (computed by the tool from the rows above):", ""]
