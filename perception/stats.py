@@ -52,6 +52,7 @@ def collect(
     seed: int,
     camera: str = "fast",
     fast_window_px: int = 96,
+    heat: str = "none",
 ) -> tuple[ChannelMoments, int]:
     import tempfile
 
@@ -68,7 +69,11 @@ def collect(
     with tqdm(total=frames_per_world * len(worlds), desc="fusion stats", unit="frame") as bar:
         for w_i, world in enumerate(worlds):
             env = AVSNEnv(
-                world, camera=camera, fast_window_px=fast_window_px, fusion=FusionConfig(stats=str(identity))
+                world,
+                camera=camera,
+                fast_window_px=fast_window_px,
+                heat=heat,
+                fusion=FusionConfig(stats=str(identity)),
             )
             done, episode = 0, 0
             while done < frames_per_world:
@@ -96,12 +101,16 @@ def main(argv: list[str] | None = None) -> int:
         "--camera", choices=["fast", "fisheye"], default="fast", help="camera path (default: fast)"
     )
     p.add_argument("--fast-window-px", type=int, default=96, help="fast path render size")
+    p.add_argument(
+        "--heat", choices=["none", "attention"], default="attention",
+        help="heat source (default: attention, the full system's channel 1)",
+    )  # fmt: skip
     p.add_argument("--out", type=Path, default=None, help="default: the packaged fusion_stats.yaml")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [stats] %(levelname)s %(message)s")
     t0 = time.time()
     moments, frames = collect(
-        args.worlds, args.frames, args.episode_steps, args.seed, args.camera, args.fast_window_px
+        args.worlds, args.frames, args.episode_steps, args.seed, args.camera, args.fast_window_px, args.heat
     )
     mean, std = moments.mean_std()
     out = args.out or packaged_stats_path()
@@ -113,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": f"python -m avsn.perception.stats {argv_s}".strip(),
         "made_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "notes": "raw channels (gray [-1,1] with boxes -1, edges [0,1] with borders, depth [-1,1]) after "
-        f"the bilinear resize to 96 px; {args.camera} camera path, sim detector and depth, heat none, "
+        f"the bilinear resize to 96 px; {args.camera} camera path, sim detector and depth, heat {args.heat}, "
         "random actions",
     }
     out.write_text(
