@@ -6,7 +6,8 @@ and velocities, the goal) directly. A small state machine, each mode lasting a r
 - ``acquire``: pick a pedestrian 1.5-12 m away (favoring one in sight, i.e. with a clear ray
   from the camera to its torso or head, and one walking across the line of sight) and turn in
   place until it is within +-5 deg of the optical axis (the window is +-20 deg); if it is hidden
-  behind something, go to ``goal`` to see the scene from elsewhere;
+  behind something, turn to one in sight instead, and with nobody in sight either wait there
+  (``hold``: patrols come back) or drive on (``goal``);
 - ``hold``: keep the heading (no rotation) and stand or creep forward for 3-7 s, so the person
   walks across a still view and the future position really differs from the current one;
   ends early when the center window has shown nobody for 1.5 s;
@@ -44,6 +45,8 @@ SIGHT_HEIGHTS_M = (0.9, 1.5)  # torso and head: a person is in sight when a ray 
 MODE_DURATIONS_S = {"acquire": (4.0, 4.0), "hold": (3.0, 7.0), "pursue": (3.0, 6.0), "goal": (4.0, 8.0)}
 NEXT_AFTER_ACQUIRE = {"hold": 0.65, "pursue": 0.35}
 NEXT_AFTER_WATCH = {"acquire": 0.75, "goal": 0.25}
+NEXT_WHEN_HIDDEN = {"hold": 0.6, "goal": 0.4}
+UNSEEN_LIMIT_S = 1.5  # a hold ends once nobody was in view this long (not when waiting for someone)
 
 
 VANTAGE_CANDIDATES = 80
@@ -113,6 +116,7 @@ class WatchPolicy:
         self.mode = mode
         self.left_s = float(self.rng.uniform(*MODE_DURATIONS_S[mode]))
         self.unseen_s = 0.0
+        self.unseen_limit_s = UNSEEN_LIMIT_S
         self.mode_counts[mode] += 1
         if mode == "hold":
             self.creep_mps = float(self.rng.choice([0.0, 0.0, 0.1, 0.2]))
@@ -185,14 +189,20 @@ class WatchPolicy:
                 return 0.0, 0.0
             bearing, _ = self._bearing(sim, self.target)
             if abs(bearing) < ACQUIRED_RAD or self.left_s <= 0:
-                # nobody to watch from here (walls in between): drive somewhere else first
-                hidden = not self.in_sight(sim)[self.target]
-                self._enter("goal" if hidden else self._choose(NEXT_AFTER_ACQUIRE))
+                sight = self.in_sight(sim)
+                if sight[self.target]:
+                    self._enter(self._choose(NEXT_AFTER_ACQUIRE))
+                elif sight.any():  # hidden behind something: turn to one in sight instead
+                    self.target = int(self.rng.choice(np.flatnonzero(sight)))
+                    self._enter("acquire")
+                else:  # nobody in sight: wait facing the hidden one (patrols come back), or move on
+                    self._enter(self._choose(NEXT_WHEN_HIDDEN))
+                    self.unseen_limit_s = math.inf
                 return 0.0, 0.0
             return 0.0, float(np.clip(2.0 * bearing, -MAX_TURN_RADPS, MAX_TURN_RADPS))
 
         if self.mode in ("hold", "pursue"):
-            done = self.left_s <= 0 or (self.mode == "hold" and self.unseen_s >= 1.5)
+            done = self.left_s <= 0 or (self.mode == "hold" and self.unseen_s >= self.unseen_limit_s)
             if done:
                 self._enter(self._choose(NEXT_AFTER_WATCH))
                 self.target = None
