@@ -36,6 +36,18 @@ def test_dice_loss_by_hand():
     assert metrics.dice(p.numpy(), t.numpy())[0] == pytest.approx(1 - expected)
 
 
+def test_dice_loss_pools_the_batch_so_an_empty_target_does_not_dominate():
+    t = torch.zeros(2, 2, 2)
+    t[0, 0, 0] = 1.0
+    p = torch.zeros(2, 2, 2)
+    p[0, 0, 0] = 1.0
+    p[1, 1, 1] = 0.5  # a weak false positive on the empty second target
+    # pooled: (2 * 1 + 1) / (1 + 0.25 + 1 + 1)
+    assert float(dice_loss(p, t)) == pytest.approx(1 - 3 / 3.25)
+    # per sample that false positive alone would cost 1 - 1 / 1.25 = 0.2, averaged to 0.1
+    assert float(dice_loss(p, t)) < 0.1
+
+
 def test_focal_loss_matches_the_direct_formula():
     logits = torch.tensor([[[2.0, -1.0], [0.3, -4.0]]])
     target = torch.tensor([[[1.0, 0.2], [0.6, 0.0]]])
@@ -91,6 +103,11 @@ def test_rmse_and_peak_distance_by_hand():
     assert s["samples"] == 3 and s["peak_samples"] == 2
     assert s["peak_px_mean"] == pytest.approx(2.5) and s["peak_px_median"] == pytest.approx(2.5)
     assert s["rmse"] == pytest.approx(math.sqrt(((1 + 0.81) + 0.36 + 1) / 300))
+    # Dice over the two samples with a person; pooled over all three; per sample over all three
+    d = [(0 + 1) / (0.81 + 1 + 1), (2 * 0.4 + 1) / (0.16 + 1 + 1), (0 + 1) / (1 + 0 + 1)]
+    assert s["dice"] == pytest.approx((d[0] + d[1]) / 2)
+    assert s["dice_all_samples"] == pytest.approx(sum(d) / 3)
+    assert s["dice_global"] == pytest.approx((2 * 0.4 + 1) / (0.81 + 0.16 + 1 + 2 + 1))
 
 
 def test_metrics_refuse_mismatched_shapes():

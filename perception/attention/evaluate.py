@@ -79,8 +79,9 @@ def evaluate(
                 sel = np.array([x == w for x in worlds])
                 sums[w][m].add(p[sel], target[sel])
         d_model, pk_model = dice(pred, target), peak_distance(pred, target)
+        person = has_person(target)
         for b in BASELINES:
-            better[b]["dice"].append(d_model > dice(preds[b], target))
+            better[b]["dice"].append((d_model > dice(preds[b], target))[person])
             pk_b = peak_distance(preds[b], target)
             ok = ~np.isnan(pk_model)
             better[b]["peak"].append(pk_model[ok] < pk_b[ok])
@@ -98,6 +99,7 @@ def evaluate(
         peak_share = float(np.mean(np.concatenate(better[b]["peak"])))
         margins[b] = {
             "dice": overall["model"]["dice"] - overall[b]["dice"],
+            "dice_global": overall["model"]["dice_global"] - overall[b]["dice_global"],
             "peak_px_mean": overall[b]["peak_px_mean"] - overall["model"]["peak_px_mean"],
             "peak_px_median": overall[b]["peak_px_median"] - overall["model"]["peak_px_median"],
             "peak_px_mean_seen_now": overall[b]["peak_px_mean_seen_now"]
@@ -143,6 +145,10 @@ def markdown(res: dict, command: str) -> str:
         f"target form `{res['target']}`, model preset `{res['preset']}` after {res['trained_steps']} updates "
         f"(`{res['checkpoint']}`, sha256 {res['checkpoint_sha256'][:12]}).",
         "",
+        "Dice: the soft Dice coefficient per sample, averaged over the samples whose target frame has "
+        "a person (on an empty target an all-zero map scores ~1, so averaging over all samples would "
+        "reward predicting nobody), and pooled over every pixel of the split (empty targets count "
+        "through their false positives). "
         "Peak distance: px between the argmax of the prediction and of the target, on samples whose "
         "target frame has a person (an all-zero prediction peaks at (0, 0)); the 'person in view now' "
         f"column keeps only the {f['all']['model']['peak_seen_now_samples']} of them whose current frame "
@@ -152,26 +158,29 @@ def markdown(res: dict, command: str) -> str:
         "",
         f"Dataset: `{res['dataset_command']}`",
         "",
-        "| method | Dice (higher better) | peak distance mean (px) | peak distance median (px) | "
-        "peak distance mean, person in view now (px) | RMSE | focal |",
-        "|---|---|---|---|---|---|---|",
+        "| method | Dice, target has a person | Dice, pooled over all | peak distance mean (px) | "
+        "peak distance median (px) | peak distance mean, person in view now (px) | RMSE | focal |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for meth in METHODS:
         s = f["all"][meth]
         lines.append(
-            f"| {meth} | {s['dice']:.4f} | {s['peak_px_mean']:.1f} | {s['peak_px_median']:.1f} | "
+            f"| {meth} | {s['dice']:.4f} | {s['dice_global']:.4f} | {s['peak_px_mean']:.1f} | "
+            f"{s['peak_px_median']:.1f} | "
             f"{s['peak_px_mean_seen_now']:.1f} | {s['rmse']:.4f} | {s['focal']:.5f} |"
         )
     lines += ["", "Margins of the model (positive = the model is better):", ""]
     lines += [
-        "| baseline | Dice | peak mean (px) | peak median (px) | peak mean, person in view now (px) | "
+        "| baseline | Dice | Dice pooled | peak mean (px) | peak median (px) | "
+        "peak mean, person in view now (px) | "
         "samples model better, Dice | samples model better, peak |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for b in BASELINES:
         g = m[b]
         lines.append(
-            f"| {b} | {g['dice']:+.4f} | {g['peak_px_mean']:+.1f} | {g['peak_px_median']:+.1f} | "
+            f"| {b} | {g['dice']:+.4f} | {g['dice_global']:+.4f} | {g['peak_px_mean']:+.1f} | "
+            f"{g['peak_px_median']:+.1f} | "
             f"{g['peak_px_mean_seen_now']:+.1f} | {100 * g['model_better_dice_share']:.0f} % | "
             f"{100 * g['model_better_peak_share']:.0f} % |"
         )

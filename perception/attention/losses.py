@@ -10,12 +10,16 @@ Both terms take soft targets H in [0, 1] (the Gaussian occupancy heatmaps).
       focal = a_t (1 - p_t)^gamma ce
 
   averaged over pixels and batch; computed from logits so that saturated pixels stay finite.
-- Dice on soft targets, the squared-denominator form (Milletari et al. 2016, V-Net), per sample::
+- Dice on soft targets, the squared-denominator form (Milletari et al. 2016, V-Net), over the
+  whole batch (sums over every pixel of every sample, the "batch Dice" of nnU-Net)::
 
-      dice = (2 sum(p t) + s) / (sum(p^2) + sum(t^2) + s),   loss = 1 - dice
+      dice = (2 sum(p t) + s) / (sum(p^2) + sum(t^2) + s),   loss = 1 - dice,   s = 1
 
-  averaged over the batch. With p = t it is exactly 0 for any soft target (the plain
-  2 sum(pt) / (sum p + sum t) form is not: it rewards sharpening soft targets to 0/1).
+  With p = t it is exactly 0 for any soft target (the plain 2 sum(pt) / (sum p + sum t) form is
+  not: it rewards sharpening soft targets to 0/1). Why over the batch and not per sample: about
+  half of the targets are empty (nobody in view 2 s later), and a per-sample Dice with smoothing
+  s charges such a sample 1 - s / (sum(p^2) + s), i.e. 0.5 already for sum(p^2) = 1; a first run
+  with it (1700-step schedule, stopped at step 250) collapsed to predicting nobody everywhere.
 """
 
 from __future__ import annotations
@@ -34,10 +38,9 @@ def focal_loss(logits: torch.Tensor, target: torch.Tensor, alpha: float = 0.25, 
 
 
 def dice_loss(pred: torch.Tensor, target: torch.Tensor, smooth: float = 1.0) -> torch.Tensor:
-    """Mean soft Dice loss of probabilities ``pred`` [B,H,W] against ``target`` [B,H,W]."""
-    p, t = pred.flatten(1), target.flatten(1)
-    dice = (2 * (p * t).sum(1) + smooth) / ((p * p).sum(1) + (t * t).sum(1) + smooth)
-    return (1 - dice).mean()
+    """Soft batch-Dice loss of probabilities ``pred`` [B,H,W] against ``target`` [B,H,W]."""
+    p, t = pred.flatten(), target.flatten()
+    return 1 - (2 * (p * t).sum() + smooth) / ((p * p).sum() + (t * t).sum() + smooth)
 
 
 def attention_loss(

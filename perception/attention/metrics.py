@@ -8,8 +8,13 @@ Definitions (per sample, then averaged over samples by :class:`MetricSums`):
   per-sample mean squared error), i.e. the RMSE over every pixel of the split.
 - ``focal``: the focal loss of :mod:`.losses` (alpha, gamma) on probabilities clipped to
   [1e-6, 1 - 1e-6] (the baselines' maps are exactly 0 or 1 in places).
-- ``dice``: the soft Dice coefficient (2 sum(pt) + 1) / (sum p^2 + sum t^2 + 1), higher is better;
-  1 - dice is the Dice loss of :mod:`.losses`.
+- ``dice``: the soft Dice coefficient (2 sum(pt) + 1) / (sum p^2 + sum t^2 + 1) per sample,
+  higher is better. The summary's ``dice`` averages it over the samples whose target has a person
+  (below); over the others it would reward predicting nobody (an all-zero map scores ~1 on an
+  empty target), so an all-zero predictor would "win" on a split where half the targets are
+  empty. ``dice_global`` pools the sums over every pixel of every sample (empty targets
+  included, where only false positives count), the batch Dice that the loss uses; and
+  ``dice_all_samples`` is the per-sample mean over all samples, kept for reference.
 - ``peak_px``: only for samples whose target has a person, i.e. max(t) >= 0.5 (a detected person
   puts a peak of ~1 into the normalized target). The Euclidean distance in pixels between the
   (row, col) of argmax(p) and of argmax(t), each the first maximum in row-major order
@@ -88,7 +93,10 @@ class MetricSums:
             "focal": focal(pred, target, self.alpha, self.gamma),
             "dice": dice(pred, target),
             "peak_px": peak_distance(pred, target),
+            "person": has_person(target),
         }
+        p, t = _flat(pred, target)
+        batch.update(pt=(p * t).sum(1), pp=(p * p).sum(1), tt=(t * t).sum(1))
         for k, v in batch.items():
             self.values.setdefault(k, []).append(v)
 
@@ -97,11 +105,14 @@ class MetricSums:
             raise ValueError("no samples were added")
         v = {k: np.concatenate(a) for k, a in self.values.items()}
         peaks = v["peak_px"][~np.isnan(v["peak_px"])]
+        person = v["person"].astype(bool)
         return {
             "samples": len(v["mse"]),
             "rmse": float(np.sqrt(v["mse"].mean())),
             "focal": float(v["focal"].mean()),
-            "dice": float(v["dice"].mean()),
+            "dice": float(v["dice"][person].mean()) if person.any() else float("nan"),
+            "dice_global": float((2 * v["pt"].sum() + 1) / (v["pp"].sum() + v["tt"].sum() + 1)),
+            "dice_all_samples": float(v["dice"].mean()),
             "peak_samples": len(peaks),
             "peak_px_mean": float(peaks.mean()) if len(peaks) else float("nan"),
             "peak_px_median": float(np.median(peaks)) if len(peaks) else float("nan"),
