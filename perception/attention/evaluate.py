@@ -100,6 +100,7 @@ def evaluate(
         margins[b] = {
             "dice": overall["model"]["dice"] - overall[b]["dice"],
             "dice_global": overall["model"]["dice_global"] - overall[b]["dice_global"],
+            "dice_all_samples": overall["model"]["dice_all_samples"] - overall[b]["dice_all_samples"],
             "peak_px_mean": overall[b]["peak_px_mean"] - overall["model"]["peak_px_mean"],
             "peak_px_median": overall[b]["peak_px_median"] - overall["model"]["peak_px_median"],
             "peak_px_mean_seen_now": overall[b]["peak_px_mean_seen_now"]
@@ -138,6 +139,7 @@ def _world_of_frame(ds) -> dict[int, str]:
 
 def markdown(res: dict, command: str) -> str:
     f, m = res["figures"], res["margins"]
+    empty_share = 1 - f["all"]["model"]["peak_samples"] / res["samples"]
     lines = [
         f"# Attention model vs baselines, held-out `{res['split']}` split",
         "",
@@ -148,7 +150,8 @@ def markdown(res: dict, command: str) -> str:
         "Dice: the soft Dice coefficient per sample, averaged over the samples whose target frame has "
         "a person (on an empty target an all-zero map scores ~1, so averaging over all samples would "
         "reward predicting nobody), and pooled over every pixel of the split (empty targets count "
-        "through their false positives). "
+        "through their false positives); the mean over all samples is shown too (an all-zero map "
+        f"would score about the share of empty targets there, {empty_share:.2f}). "
         "Peak distance: px between the argmax of the prediction and of the target, on samples whose "
         "target frame has a person (an all-zero prediction peaks at (0, 0)); the 'person in view now' "
         f"column keeps only the {f['all']['model']['peak_seen_now_samples']} of them whose current frame "
@@ -158,28 +161,31 @@ def markdown(res: dict, command: str) -> str:
         "",
         f"Dataset: `{res['dataset_command']}`",
         "",
-        "| method | Dice, target has a person | Dice, pooled over all | peak distance mean (px) | "
-        "peak distance median (px) | peak distance mean, person in view now (px) | RMSE | focal |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | Dice, target has a person | Dice, pooled over all | Dice, mean over all samples | "
+        "peak distance mean (px) | peak distance median (px) | peak distance mean, person in view now (px) "
+        "| RMSE | focal |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for meth in METHODS:
         s = f["all"][meth]
         lines.append(
-            f"| {meth} | {s['dice']:.4f} | {s['dice_global']:.4f} | {s['peak_px_mean']:.1f} | "
+            f"| {meth} | {s['dice']:.4f} | {s['dice_global']:.4f} | {s['dice_all_samples']:.4f} | "
+            f"{s['peak_px_mean']:.1f} | "
             f"{s['peak_px_median']:.1f} | "
             f"{s['peak_px_mean_seen_now']:.1f} | {s['rmse']:.4f} | {s['focal']:.5f} |"
         )
     lines += ["", "Margins of the model (positive = the model is better):", ""]
     lines += [
-        "| baseline | Dice | Dice pooled | peak mean (px) | peak median (px) | "
+        "| baseline | Dice | Dice pooled | Dice all samples | peak mean (px) | peak median (px) | "
         "peak mean, person in view now (px) | "
         "samples model better, Dice | samples model better, peak |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for b in BASELINES:
         g = m[b]
         lines.append(
-            f"| {b} | {g['dice']:+.4f} | {g['dice_global']:+.4f} | {g['peak_px_mean']:+.1f} | "
+            f"| {b} | {g['dice']:+.4f} | {g['dice_global']:+.4f} | {g['dice_all_samples']:+.4f} | "
+            f"{g['peak_px_mean']:+.1f} | "
             f"{g['peak_px_median']:+.1f} | "
             f"{g['peak_px_mean_seen_now']:+.1f} | {100 * g['model_better_dice_share']:.0f} % | "
             f"{100 * g['model_better_peak_share']:.0f} % |"
