@@ -83,3 +83,13 @@ def test_missing_foreign_and_mismatched_files_are_refused(tiny_weights, tmp_path
     torch.save({**data, "net_config": {**data["net_config"], "dim": 32}}, tmp_path / "shapes.pt")
     with pytest.raises(WeightsError, match="do not match"):
         HeatmapPredictor.load(tmp_path / "shapes.pt")
+
+
+def test_the_shipped_cpu_weights_load_by_default_and_predict():
+    p = HeatmapPredictor.load()
+    assert p.preset == "cpu" and p.config.bottleneck_px == 20 and p.source.endswith("attention_cpu.pt")
+    assert p.meta["step"] > 0 and p.meta["train_config"]["batch_size"] == 8
+    heat = p.predict(*_inputs())
+    assert heat.shape == (320, 320) and heat.dtype == np.float32 and 0 <= heat.min() <= heat.max() <= 1
+    with pytest.raises(WeightsError, match="expected preset 'paper'"):
+        HeatmapPredictor.load(preset="paper")
