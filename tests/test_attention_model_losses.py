@@ -110,6 +110,11 @@ def test_rmse_and_peak_distance_by_hand():
     assert s["dice_global"] == pytest.approx((2 * 0.4 + 1) / (0.81 + 0.16 + 1 + 2 + 1))
 
 
+def test_metrics_take_an_empty_batch():
+    empty = np.zeros((0, 8, 8))
+    assert metrics.peak_distance(empty, empty).shape == (0,) and metrics.dice(empty, empty).shape == (0,)
+
+
 def test_metrics_refuse_mismatched_shapes():
     with pytest.raises(ValueError, match=r"\[N,H,W\]"):
         metrics.dice(np.zeros((2, 4, 4)), np.zeros((2, 4, 5)))

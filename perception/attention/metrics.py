@@ -37,7 +37,7 @@ def _flat(pred: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     t = np.asarray(target, np.float64)
     if p.shape != t.shape or p.ndim != 3:
         raise ValueError(f"pred and target must both be [N,H,W], got {p.shape} and {t.shape}")
-    return p.reshape(len(p), -1), t.reshape(len(t), -1)
+    return p.reshape(p.shape[0], p.shape[1] * p.shape[2]), t.reshape(t.shape[0], t.shape[1] * t.shape[2])
 
 
 def mse(pred: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -65,7 +65,8 @@ def dice(pred: np.ndarray, target: np.ndarray, smooth: float = 1.0) -> np.ndarra
 
 def has_person(target: np.ndarray) -> np.ndarray:
     """bool [N]: the target frame holds at least one person."""
-    return np.asarray(target).reshape(len(target), -1).max(1) >= PERSON_THRESHOLD
+    t = np.asarray(target)
+    return t.reshape(t.shape[0], int(np.prod(t.shape[1:]))).max(1, initial=0.0) >= PERSON_THRESHOLD
 
 
 def peak_distance(pred: np.ndarray, target: np.ndarray) -> np.ndarray:
