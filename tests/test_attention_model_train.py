@@ -53,7 +53,7 @@ def test_a_tiny_model_overfits_a_tiny_batch(data):
         opt.step()
     with torch.no_grad():
         pred = model(rgb, mask).numpy()
-    assert float(loss) < 0.3 * first
+    assert float(loss.detach()) < 0.3 * first
     assert metrics.dice(pred, target.numpy()).min() > 0.7
     assert metrics.peak_distance(pred, target.numpy()).max() < 8.0
 
