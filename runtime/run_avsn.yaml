@@ -2,8 +2,8 @@
 # `avsn-supervisor start`. sim renders the fisheye and drives the rover; frame_acquisition passes
 # the camera frame on; fusion rectifies the selected window and builds the observation; rl drives
 # with the scripted goal_seek_scan policy (agent/scripted.py: goal-seeking with window scanning,
-# NOT the trained agent) until the agent and the Nav2-like baseline land. attention_inference
-# joins with issue 7; until then the heat vector is zeros.
+# NOT the trained agent). attention_inference runs the shipped attention model on the center
+# window at 5 Hz; fusion adds its heatmap to the observation.
 # `avsn-supervisor start --config configs/run_bench_graph.yaml` runs the benchmark graph instead.
 clock: realtime          # or lockstep: reproducible, as fast as the pipeline computes
 
@@ -18,6 +18,11 @@ roles:
     kind: frame_acquisition
     heartbeat_s: 0.5
     params: {source: sim}
+  - name: attention_inference
+    kind: attention_inference
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {detector: auto, model_period_s: 0.2, seed: 0}
   - name: fusion
     kind: fusion
     heartbeat_s: 0.5

@@ -91,3 +91,15 @@ def test_heat_source_restarts_when_the_clock_goes_back():
     assert heat.heatmap is not None
     heat.update(0.0, _view(10))  # a new episode
     assert heat.heatmap is None and len(heat.history) == 1
+
+
+def test_model_keeps_its_rate_on_jittery_frames():
+    # frames every 103 ms +- 5 ms (a sim that does not quite keep 10 Hz): 5 Hz on average, not one run
+    # every third frame whenever two frame gaps add up to a hair under 0.2 s
+    rng = np.random.default_rng(0)
+    times = np.cumsum(0.103 + rng.uniform(-0.005, 0.005, 600))
+    heat = AttentionHeat(MaskMeanPredictor(), SimDetector(), period_s=0.2, tolerance_s=0.075)
+    runs = [t for t in times if heat.update(float(t), _view(10))]
+    span = runs[-1] - runs[0]
+    assert len(runs) - 1 == pytest.approx(span / 0.2, abs=1.5)
+    assert min(np.diff(runs)) > 0.09  # never two runs on one frame gap's worth of time

@@ -30,7 +30,7 @@ def heatmap_96(heatmap: np.ndarray) -> np.ndarray:
 class AttentionHeat:
     """``predictor``: anything with ``predict(rgb [T,320,320,3] uint8, mask [T,320,320] uint8) ->
     float32 [320,320]`` (:class:`avsn.perception.attention.inference.HeatmapPredictor`).
-    ``period_s``: the least time between two model runs (0: on every frame)."""
+    ``period_s``: the model's period on an absolute schedule (0: on every frame)."""
 
     def __init__(
         self,
@@ -38,7 +38,7 @@ class AttentionHeat:
         detector: Detector,
         period_s: float = 0.2,
         offsets_s=PAST_OFFSETS_S,
-        tolerance_s: float = 0.1,
+        tolerance_s: float = 0.075,
     ):
         if period_s < 0:
             raise ValueError(f"period_s must be >= 0, got {period_s}")
@@ -55,7 +55,7 @@ class AttentionHeat:
         self.heatmap: np.ndarray | None = None  # float32 [320,320], the latest prediction
         self.heatmap96: np.ndarray | None = None  # float32 [96,96]
         self.pick = None  # the HistoryPick the latest prediction saw
-        self._last_run_s: float | None = None
+        self._next_run_s: float | None = None  # the model's schedule (None: at the next full history)
 
     def push(self, time_s: float, view: WindowView, tag=None) -> None:
         """One center-view frame (``view`` is window 2, at any size) taken at ``time_s``."""
@@ -66,7 +66,7 @@ class AttentionHeat:
         self.history.push(time_s, model_frame(view.rgb), box_mask(boxes, view.size_px), tag)
 
     def due(self, time_s: float) -> bool:
-        return self._last_run_s is None or time_s - self._last_run_s >= self.period_s - 1e-9
+        return self._next_run_s is None or time_s >= self._next_run_s - 1e-9
 
     def update(self, time_s: float, view: WindowView, tag=None) -> bool:
         """Push the frame and run the model if due and the history is full; True when it ran."""
@@ -79,7 +79,10 @@ class AttentionHeat:
         self.heatmap = np.asarray(self.predictor.predict(pick.rgb, pick.mask), np.float32)
         self.heatmap96 = heatmap_96(self.heatmap)
         self.pick = pick
-        self._last_run_s = time_s
+        # an absolute schedule, so that frames a little early or late do not cost a run: with 10 Hz
+        # frames the model keeps 5 Hz on average; after a stall it restarts instead of bursting
+        nxt = (self._next_run_s if self._next_run_s is not None else time_s) + self.period_s
+        self._next_run_s = nxt if nxt > time_s else time_s + self.period_s
         return True
 
     @property

@@ -5,8 +5,11 @@ A camera does not deliver frames on a perfect 10 Hz grid, and a process that run
 own rate must not assume it saw every frame. So each pushed frame carries its time, and
 :meth:`FrameHistory.select` takes, for every offset, the frame whose time is nearest to
 ``newest + offset``; the history counts as full only when every pick lies within ``tolerance_s``
-of its target time. The same class serves the ``attention_inference`` role (times from
-``capture_ns``, or the frame clock in lockstep) and the environment (sim time).
+of its target time. The default, 0.075 s, is three quarters of a 10 Hz frame period: a jittery
+camera still fills it, but 1.9 s of frames never pass for 2.0 s, and a dropped frame empties it
+rather than shifting an offset by a whole period. The same class serves the
+``attention_inference`` role (times from ``capture_ns``, or the frame clock in lockstep) and the
+environment (sim time).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ class HistoryPick:
 
 
 class FrameHistory:
-    def __init__(self, offsets_s=PAST_OFFSETS_S, tolerance_s: float = 0.1):
+    def __init__(self, offsets_s=PAST_OFFSETS_S, tolerance_s: float = 0.075):
         offsets = tuple(float(o) for o in offsets_s)
         if not offsets or list(offsets) != sorted(offsets) or offsets[-1] != 0.0:
             raise HistoryError(f"offsets_s must be increasing and end at 0.0, got {offsets_s}")

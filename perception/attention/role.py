@@ -43,9 +43,10 @@ class AttentionInferenceRole(Role):
         weights: str | None = None  # attention checkpoint (None: the shipped CPU-preset weights)
         model_period_s: float = 0.2  # realtime: least time between two model runs
         frame_period_s: float = 0.1  # lockstep: time between two frames (the sim's control period)
-        tolerance_s: float = 0.1  # how far a picked frame may be from its offset's target time
+        tolerance_s: float = 0.075  # how far a picked frame may be from its offset's target time
         lut_cache_dir: str | None = None
         seed: int = 0  # detector noise seed
+        threads: int = 1  # torch threads for the model (the other roles need the other cores)
 
     def __init__(self, ctx, params: Params):
         super().__init__(ctx, params)
@@ -65,10 +66,15 @@ class AttentionInferenceRole(Role):
         self._heat: dict[str, Any] = {}
         self._episode: int | None = None
         self.model_runs = 0
+        self.not_full = 0  # model runs skipped: the history lacked a frame near some offset
+        self._log_at: float | None = None
 
     def setup(self) -> None:
         self.bank = LutBank(cache_dir=self.params.lut_cache_dir)
         self.predictor = load_attention_predictor(self.params.weights)  # fail at setup, not mid-run
+        import torch
+
+        torch.set_num_threads(max(1, int(self.params.threads)))
         self.log.info(
             "attention model loaded; detector %s; LUT bank %s", self.params.detector, self.bank.path
         )
@@ -107,6 +113,12 @@ class AttentionInferenceRole(Role):
             self.write("attention_heatmap", fields, capture_ns=capture_ns, frame_id=frame_id)
         elif self.lockstep or heat.due(time_s):
             # no heatmap for this frame: the history is not full (or has a gap)
+            self.not_full += 1
             self.write(
                 "attention_heatmap", None, valid=False, capture_ns=frame.capture_ns, frame_id=frame.frame_id
             )
+        if self._log_at is None or time_s - self._log_at >= 10.0:
+            self.log.info(
+                "model runs %d, skipped for an incomplete history %d", self.model_runs, self.not_full
+            )
+            self._log_at = time_s
