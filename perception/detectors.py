@@ -7,12 +7,16 @@
 - ``onnx-yolo``: a user's YOLO ONNX export (:mod:`avsn.perception.onnx_yolo`; onnxruntime is the
   optional extra ``avsn[onnx]``).
 
-A learned detector trained on our own renders plugs in here through :func:`register_detector`.
+- ``learned``: the person detector trained on our own renders
+  (:mod:`avsn.perception.persondet`), imported on first use.
+
+Other detectors plug in here through :func:`register_detector`.
 """
 
 from __future__ import annotations
 
 import abc
+import importlib
 from collections.abc import Callable
 
 import cv2
@@ -157,6 +161,9 @@ def _onnx_yolo(**params) -> Detector:
 
 _DETECTORS["onnx-yolo"] = _onnx_yolo
 
+# detectors whose module registers itself when first asked for (so their torch import stays lazy)
+_LAZY_MODULES = {"learned": "avsn.perception.persondet.detector"}
+
 
 def register_detector(name: str, factory: Callable[..., Detector]) -> None:
     if name in _DETECTORS and _DETECTORS[name] is not factory:
@@ -165,11 +172,13 @@ def register_detector(name: str, factory: Callable[..., Detector]) -> None:
 
 
 def available_detectors() -> list[str]:
-    return sorted(_DETECTORS)
+    return sorted(set(_DETECTORS) | set(_LAZY_MODULES))
 
 
 def make_detector(name: str, **params) -> Detector:
     """The detector registered as ``name`` with its ``params``."""
+    if name not in _DETECTORS and name in _LAZY_MODULES:
+        importlib.import_module(_LAZY_MODULES[name])
     if name not in _DETECTORS:
         raise DetectorError(f"unknown detector {name!r}; known: {', '.join(available_detectors())}")
     try:

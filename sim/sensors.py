@@ -30,6 +30,27 @@ class Image:
 
 
 @dataclasses.dataclass(frozen=True)
+class Light:
+    """TinyRenderer lighting for one render (data generation varies it; None keeps pybullet's own).
+
+    ``direction`` points from the scene towards the light, in the world frame.
+    """
+
+    direction: tuple[float, float, float] = (1.0, 1.0, 3.0)
+    ambient: float = 0.6
+    diffuse: float = 0.35
+    specular: float = 0.05
+
+    def render_kwargs(self) -> dict:
+        return {
+            "lightDirection": [float(c) for c in self.direction],
+            "lightAmbientCoeff": float(self.ambient),
+            "lightDiffuseCoeff": float(self.diffuse),
+            "lightSpecularCoeff": float(self.specular),
+        }
+
+
+@dataclasses.dataclass(frozen=True)
 class _Face:
     axis: np.ndarray  # optical axis in the body frame
     up: np.ndarray  # image up in the body frame
@@ -68,10 +89,18 @@ class Cameras:
         self._fisheye_maps = None
 
     # ------------------------------------------------------------ core render
-    def _render(self, eye, axis_w, up_w, width, height, proj) -> Image:
+    def _render(self, eye, axis_w, up_w, width, height, proj, light: Light | None = None) -> Image:
         view = p.computeViewMatrix(list(eye), list(eye + axis_w), list(up_w))
+        lighting = {} if light is None else light.render_kwargs()
         _, _, rgba, zbuf, seg = p.getCameraImage(
-            width, height, view, proj, renderer=self.renderer, shadow=0, physicsClientId=self.client
+            width,
+            height,
+            view,
+            proj,
+            renderer=self.renderer,
+            shadow=0,
+            physicsClientId=self.client,
+            **lighting,
         )
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
         seg = np.asarray(seg).reshape(height, width)
@@ -85,16 +114,22 @@ class Cameras:
         return Image(rgb, depth, pid)
 
     def render_window(
-        self, eye: np.ndarray, rot: np.ndarray, index: int, size_px: int = cm.WINDOW_SIZE_PX
+        self,
+        eye: np.ndarray,
+        rot: np.ndarray,
+        index: int,
+        size_px: int = cm.WINDOW_SIZE_PX,
+        light: Light | None = None,
     ) -> Image:
         """Pinhole window ``index`` (0..4), 40 deg, z-depth (fast path).
 
         At the contract's 160 px it has exactly the LUT bank's intrinsics; a
         smaller ``size_px`` (e.g. the agent's 96) keeps the field of view, so it
-        is that window downscaled (f = size/2 / tan 20 deg).
+        is that window downscaled (f = size/2 / tan 20 deg). ``light`` (optional) overrides
+        the renderer's default lighting.
         """
         yaw = cm.yaw_rotation(cm.window_yaw_rad(index))
-        return self._render(eye, rot @ yaw @ _X, rot @ _Z, size_px, size_px, self.window_proj)
+        return self._render(eye, rot @ yaw @ _X, rot @ _Z, size_px, size_px, self.window_proj, light)
 
     def render_pinhole(self, eye, rot, size_px: int, fov_deg: float, yaw_rad: float = 0.0) -> Image:
         proj = p.computeProjectionMatrixFOV(fov_deg, 1.0, self.cfg.near_m, self.cfg.far_m)

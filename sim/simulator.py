@@ -29,7 +29,7 @@ from avsn.sim.pedestrians import Pedestrians
 from avsn.sim.reward import RewardTerms, compute_reward
 from avsn.sim.rover import Rover, wrap_angle
 from avsn.sim.scene import Scene
-from avsn.sim.sensors import Cameras, Image, lidar_scan
+from avsn.sim.sensors import Cameras, Image, Light, lidar_scan
 
 MAX_PEDESTRIANS = 3
 
@@ -305,12 +305,17 @@ class Simulator:
         eye = np.array([s.x, s.y, s.z]) + rot @ np.array([c.camera_forward_m, 0.0, c.camera_height_m])
         return eye, rot
 
-    def render_windows(self, indices: Sequence[int], size_px: int | None = None) -> dict[int, Image]:
+    def render_windows(
+        self, indices: Sequence[int], size_px: int | None = None, light: Light | None = None
+    ) -> dict[int, Image]:
         """Pinhole windows ``indices`` at ``size_px`` (default: the fast-path size); same field of view
-        at every size, so a 160 px window is the contract's window whatever the fast path uses."""
+        at every size, so a 160 px window is the contract's window whatever the fast path uses.
+        ``light`` (optional, data generation) overrides the renderer's default lighting."""
         eye, rot = self.camera_pose()
         size = self.window_size_px if size_px is None else int(size_px)
-        return {int(k): self.cameras.render_window(eye, rot, int(k), size) for k in dict.fromkeys(indices)}
+        return {
+            int(k): self.cameras.render_window(eye, rot, int(k), size, light) for k in dict.fromkeys(indices)
+        }
 
     def render_fisheye(self) -> Image:
         eye, rot = self.camera_pose()

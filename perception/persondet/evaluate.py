@@ -1,0 +1,168 @@
+"""``python -m avsn.perception.persondet.evaluate``: the learned detector against the ``sim``
+oracle (exact, and with its miss / jitter noise) and ``hog`` on held-out renders (issue 7 item 5).
+
+Precision and recall at IoU 0.5 for persons within 8 m (the care / ignore rule of metrics.py),
+on the ``val`` split (world seeds the training never saw), for 160 px (rectified) and 96 px
+(fast-path) windows; the learned detector's precision-recall curve with its operating point at
+the shipped score threshold; per-window latency of each detector on one thread. Writes
+``docs/results/detector/detector_eval.{md,json}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from ..detectors import Detector, make_detector
+from ..view import WindowView
+from . import metrics
+from .data import load_split
+from .detector import LearnedDetector
+
+log = logging.getLogger("avsn.persondet.evaluate")
+
+SIM_NOISE = {"miss_prob": 0.1, "jitter_frac": 0.1}
+
+
+def run_detector(det: Detector, split: dict, limit: int | None = None, desc: str = "") -> metrics.Counts:
+    counts = metrics.Counts()
+    n = len(split["rgb"]) if limit is None else min(limit, len(split["rgb"]))
+    det.reset(0)
+    for i in tqdm(range(n), desc=desc, leave=False):
+        view = WindowView(split["rgb"][i], None, split["pid"][i])
+        d = det.detect(view)
+        counts += metrics.match(d.boxes, d.scores, metrics.ground_truth(split["boxes"][i], split["size_px"]))
+    return counts
+
+
+def latency_ms(det: Detector, split: dict, n: int = 100) -> float:
+    views = [
+        WindowView(split["rgb"][i % len(split["rgb"])], None, split["pid"][i % len(split["rgb"])])
+        for i in range(n)
+    ]
+    det.detect(views[0])
+    t = []
+    for v in views:
+        t0 = time.perf_counter()
+        det.detect(v)
+        t.append(time.perf_counter() - t0)
+    return 1000.0 * float(np.median(t))
+
+
+def operating_point(curve: list[dict], threshold: float) -> dict | None:
+    above = [p for p in curve if p["threshold"] >= threshold]
+    return above[-1] if above else None
+
+
+def evaluate(data: str, weights: str | None, sizes: list[int], hog_limit: int | None) -> dict:
+    torch.set_num_threads(1)
+    learned = LearnedDetector(weights)
+    shipped = learned.score_threshold
+    low = LearnedDetector(weights, score_threshold=0.05)
+    detectors = {
+        f"learned (threshold {shipped:g})": learned,
+        "sim (oracle)": make_detector("sim"),
+        "sim (miss 0.1, jitter 0.1)": make_detector("sim", **SIM_NOISE),
+        "hog": make_detector("hog"),
+    }
+    result = {
+        "data": str(data),
+        "weights": str(weights or "shipped"),
+        "rule": vars(metrics.GroundTruthRule()),
+        "score_threshold": shipped,
+        "sizes": {},
+    }
+    for size in sizes:
+        split = load_split(data, "val", size, with_mask=True)
+        n_windows = len(split["rgb"])
+        entry = {"windows": n_windows, "detectors": {}, "latency_ms": {}}
+        for name, det in detectors.items():
+            limit = hog_limit if name == "hog" else None
+            counts = run_detector(det, split, limit, desc=f"{name} {size}px")
+            entry["detectors"][name] = counts.summary() | {"windows": min(limit or n_windows, n_windows)}
+            entry["latency_ms"][name] = round(latency_ms(det, split, 50 if name == "hog" else 200), 2)
+            log.info("%d px %s: %s", size, name, entry["detectors"][name])
+        curve = metrics.pr_curve(run_detector(low, split, desc=f"learned curve {size}px"))
+        entry["pr_curve"] = curve[:: max(1, len(curve) // 200)]
+        entry["operating_point"] = operating_point(curve, shipped)
+        ok = [p for p in curve if p["precision"] >= 0.9]
+        entry["best_recall_at_precision_0.9"] = max(ok, key=lambda p: p["recall"]) if ok else None
+        result["sizes"][str(size)] = entry
+    return result
+
+
+def markdown(result: dict, command: str) -> str:
+    rule = result["rule"]
+    lines = [
+        "# Learned person detector: held-out evaluation",
+        "",
+        f"Command: `{command}`",
+        "",
+        f"Held-out renders: the `val` split of `{result['data']}` (world seeds never used in training). "
+        f"Precision / recall at IoU 0.5 for persons within {rule['max_dist_m']:g} m (camera-to-person "
+        f"horizontal distance) with at least {rule['min_pixels']} visible pixels and a box at least "
+        f"{rule['min_height_px']:g} x {rule['min_width_px']:g} px (height x width, 160 px window units). "
+        "Every other visible person is an ignore region: a detection on it is neither a hit nor a "
+        "false positive, and it is never a miss. Latency: median per window, one thread.",
+        "",
+    ]
+    for size, entry in result["sizes"].items():
+        lines += [f"## {size} px windows ({entry['windows']} windows)", ""]
+        lines += ["| detector | precision | recall | TP | FP | FN | ignored | windows | ms / window |"]
+        lines += ["|---|---|---|---|---|---|---|---|---|"]
+        for name, c in entry["detectors"].items():
+            lines.append(
+                f"| {name} | {c['precision']:.3f} | {c['recall']:.3f} | {c['tp']} | {c['fp']} | {c['fn']} "
+                f"| {c['ignored']} | {c['windows']} | {entry['latency_ms'][name]:.1f} |"
+            )
+        op, best = entry["operating_point"], entry["best_recall_at_precision_0.9"]
+        lines.append("")
+        if op:
+            lines.append(
+                "Learned detector's precision-recall curve at the shipped threshold "
+                f"{result['score_threshold']:g}: "
+                f"precision {op['precision']:.3f}, recall {op['recall']:.3f}."
+            )
+        if best:
+            lines.append(
+                f"Highest recall at precision >= 0.9 on the curve: {best['recall']:.3f} "
+                f"(precision {best['precision']:.3f}, threshold {best['threshold']:.3f})."
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m avsn.perception.persondet.evaluate", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("--data", required=True, help="directory made by `avsn-dataset detector`")
+    ap.add_argument("--checkpoint", default=None, help="weights file (default: the shipped weights)")
+    ap.add_argument("--sizes", default="160,96", help="window sizes to evaluate (comma separated)")
+    ap.add_argument("--hog-limit", type=int, default=None, help="evaluate hog on the first N windows only")
+    ap.add_argument("--out", default="docs/results/detector", help="folder for detector_eval.{md,json}")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s [persondet-eval] %(levelname)s %(message)s")
+    command = " ".join(
+        ["python -m avsn.perception.persondet.evaluate", *(sys.argv[1:] if argv is None else argv)]
+    )
+    result = evaluate(args.data, args.checkpoint, [int(s) for s in args.sizes.split(",")], args.hog_limit)
+    result["command"] = command
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "detector_eval.json").write_text(json.dumps(result, indent=1))
+    (out / "detector_eval.md").write_text(markdown(result, command))
+    print(markdown(result, command))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
