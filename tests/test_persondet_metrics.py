@@ -80,3 +80,22 @@ def test_empty_window_counts():
     assert (c.tp, c.fp, c.fn, c.ignored) == (0, 0, 0, 0)
     c = metrics.match(np.array([[0, 0, 5, 5]]), np.array([0.5]), gt)
     assert c.fp == 1
+
+
+def test_recall_by_distance_bins():
+    gt = metrics.ground_truth(
+        rows((0, 0, 10, 40, 1.0, 300, 1), (20, 0, 30, 40, 3.0, 300, 2), (40, 0, 50, 40, 8.0, 300, 3)), 160
+    )
+    c = metrics.match(np.array([[0, 0, 10, 40], [40, 0, 50, 40]]), np.array([0.9, 0.8]), gt)
+    bins = metrics.recall_by_distance(c, edges_m=(0.0, 2.0, 4.0, 8.0))
+    assert [(b["persons"], b["recall"]) for b in bins] == [(1, 1.0), (1, 0.0), (1, 1.0)]
+
+
+def test_balanced_threshold_maximizes_the_smaller_of_precision_and_recall():
+    curve = [
+        {"threshold": 0.9, "precision": 1.0, "recall": 0.5},
+        {"threshold": 0.6, "precision": 0.92, "recall": 0.88},
+        {"threshold": 0.4, "precision": 0.89, "recall": 0.93},
+        {"threshold": 0.1, "precision": 0.5, "recall": 1.0},
+    ]
+    assert metrics.balanced_threshold(curve)["threshold"] == 0.4

@@ -84,13 +84,18 @@ def evaluate(data: str, weights: str | None, sizes: list[int], hog_limit: int | 
         split = load_split(data, "val", size, with_mask=True)
         n_windows = len(split["rgb"])
         entry = {"windows": n_windows, "detectors": {}, "latency_ms": {}}
+        counts = {}
         for name, det in detectors.items():
             limit = hog_limit if name == "hog" else None
-            counts = run_detector(det, split, limit, desc=f"{name} {size}px")
-            entry["detectors"][name] = counts.summary() | {"windows": min(limit or n_windows, n_windows)}
+            counts[name] = run_detector(det, split, limit, desc=f"{name} {size}px")
+            entry["detectors"][name] = counts[name].summary() | {
+                "windows": min(limit or n_windows, n_windows)
+            }
             entry["latency_ms"][name] = round(latency_ms(det, split, 50 if name == "hog" else 200), 2)
             log.info("%d px %s: %s", size, name, entry["detectors"][name])
-        curve = metrics.pr_curve(run_detector(low, split, desc=f"learned curve {size}px"))
+        low_counts = run_detector(low, split, desc=f"learned curve {size}px")
+        curve = metrics.pr_curve(low_counts)
+        entry["recall_by_distance"] = {name: metrics.recall_by_distance(c) for name, c in counts.items()}
         entry["pr_curve"] = curve[:: max(1, len(curve) // 200)]
         entry["operating_point"] = operating_point(curve, shipped)
         ok = [p for p in curve if p["precision"] >= 0.9]
@@ -121,8 +126,15 @@ def markdown(result: dict, command: str) -> str:
         for name, c in entry["detectors"].items():
             lines.append(
                 f"| {name} | {c['precision']:.3f} | {c['recall']:.3f} | {c['tp']} | {c['fp']} | {c['fn']} "
-                f"| {c['ignored']} | {c['windows']} | {entry['latency_ms'][name]:.1f} |"
+                f"| {c['ignored']} | {c['windows']} | {entry['latency_ms'][name]:.2f} |"
             )
+        bins = next(iter(entry["recall_by_distance"].values()))
+        lines += ["", "Recall by distance (care persons; hog on its windows only):", ""]
+        lines.append("| detector | " + " | ".join(f"{b['from_m']:g}-{b['to_m']:g} m" for b in bins) + " |")
+        lines.append("|---|" + "---|" * len(bins))
+        for name, rows in entry["recall_by_distance"].items():
+            cells = [("-" if b["recall"] is None else f"{b['recall']:.3f} ({b['persons']})") for b in rows]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
         op, best = entry["operating_point"], entry["best_recall_at_precision_0.9"]
         lines.append("")
         if op:

@@ -1,6 +1,11 @@
 """``python -m avsn.perception.persondet.export CHECKPOINT WEIGHTS``: a training checkpoint
 (RUNDIR/checkpoint.pt, with optimizer state) to the shipped weights form (weights.py), e.g. to
-ship ``perception/weights/person_detector.pt`` from a run."""
+ship ``perception/weights/person_detector.pt`` from a run.
+
+``--calibrate-on DATA`` sets the stored score threshold from a calibration set (the ``val`` split
+of a dataset whose layouts neither training nor evaluation uses, see data.py): the threshold with
+the largest min(precision, recall) over its 160 and 96 px windows together.
+"""
 
 from __future__ import annotations
 
@@ -27,13 +32,39 @@ def export(checkpoint: str | Path, weights: str | Path, score_threshold: float |
     save_weights(weights, model, threshold, info)
 
 
+def calibrate(weights: str | Path, data: str | Path, sizes=(160, 96)) -> dict:
+    """The balanced operating point of ``weights`` on the ``val`` split of ``data``."""
+    from . import metrics
+    from .data import load_split
+    from .detector import LearnedDetector
+    from .evaluate import run_detector
+
+    det = LearnedDetector(weights, score_threshold=0.05)
+    counts = metrics.Counts()
+    for size in sizes:
+        counts += run_detector(det, load_split(data, "val", size, with_mask=True), desc=f"calibrate {size}px")
+    return metrics.balanced_threshold(metrics.pr_curve(counts))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m avsn.perception.persondet.export", description=__doc__)
     ap.add_argument("checkpoint")
     ap.add_argument("weights")
     ap.add_argument("--score-threshold", type=float, default=None, help="default: the run's")
+    ap.add_argument(
+        "--calibrate-on", default=None, metavar="DATA", help="choose the threshold on DATA's val split"
+    )
     args = ap.parse_args(argv)
+    torch.set_num_threads(1)
     export(args.checkpoint, args.weights, args.score_threshold)
+    if args.calibrate_on:
+        point = calibrate(args.weights, args.calibrate_on)
+        threshold = round(point["threshold"], 3)
+        export(args.checkpoint, args.weights, threshold)
+        print(
+            f"calibrated on {args.calibrate_on}: threshold {threshold} (precision "
+            f"{point['precision']:.3f}, recall {point['recall']:.3f})"
+        )
     print(f"wrote {args.weights}")
     return 0
 

@@ -18,6 +18,7 @@ included). Unmatched care boxes are misses. Ignore boxes are never misses.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 
@@ -39,6 +40,7 @@ class GroundTruthRule:
 class GroundTruth:
     care: np.ndarray  # float32 [N,4]
     ignore: np.ndarray  # float32 [M,4]
+    care_dist_m: np.ndarray | None = None  # float32 [N], for recall by distance
 
 
 def ground_truth(rows: np.ndarray, size_px: int, rule: GroundTruthRule | None = None) -> GroundTruth:
@@ -54,7 +56,7 @@ def ground_truth(rows: np.ndarray, size_px: int, rule: GroundTruthRule | None = 
         & (h >= rule.min_height_px)
         & (w >= rule.min_width_px)
     )
-    return GroundTruth(rows[care, 1:5], rows[~care, 1:5])
+    return GroundTruth(rows[care, 1:5], rows[~care, 1:5], rows[care, 5])
 
 
 @dataclasses.dataclass
@@ -65,6 +67,8 @@ class Counts:
     ignored: int = 0
     # per detection that was not ignored: (score, 1 for a true positive, 0 for a false positive)
     scored: list = dataclasses.field(default_factory=list)
+    # per care box with a known distance: (dist_m, found)
+    care_hits: list = dataclasses.field(default_factory=list)
 
     def __iadd__(self, other: Counts) -> Counts:
         self.tp += other.tp
@@ -72,6 +76,7 @@ class Counts:
         self.fn += other.fn
         self.ignored += other.ignored
         self.scored += other.scored
+        self.care_hits += other.care_hits
         return self
 
     @property
@@ -118,6 +123,20 @@ def match(boxes: np.ndarray, scores: np.ndarray, gt: GroundTruth) -> Counts:
         out.fp += 1
         out.scored.append((float(scores[k]), 0))
     out.fn = int((~taken).sum())
+    if gt.care_dist_m is not None:
+        out.care_hits = [(float(d), bool(t)) for d, t in zip(gt.care_dist_m, taken, strict=True)]
+    return out
+
+
+def recall_by_distance(counts: Counts, edges_m=(0.0, 2.0, 4.0, 6.0, 8.0)) -> list[dict]:
+    """Recall of the care boxes in each distance bin [lo, hi)."""
+    dist = np.array([d for d, _ in counts.care_hits])
+    hit = np.array([h for _, h in counts.care_hits], bool)
+    out = []
+    for lo, hi in itertools.pairwise(edges_m):
+        sel = (dist >= lo) & (dist < hi) if hi < edges_m[-1] else (dist >= lo) & (dist <= hi)
+        n = int(sel.sum())
+        out.append({"from_m": lo, "to_m": hi, "persons": n, "recall": float(hit[sel].mean()) if n else None})
     return out
 
 
@@ -143,3 +162,10 @@ def pr_curve(counts: Counts) -> list[dict]:
             }
         )
     return points
+
+
+def balanced_threshold(curve: list[dict]) -> dict:
+    """The curve point with the largest min(precision, recall) (ties: the higher threshold)."""
+    if not curve:
+        raise ValueError("balanced_threshold: empty precision-recall curve")
+    return max(curve, key=lambda p: (min(p["precision"], p["recall"]), p["threshold"]))
