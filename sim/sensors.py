@@ -168,8 +168,9 @@ class Cameras:
         range_factor[~inside] = 0.0
         self._fisheye_maps = (map_x, map_y, range_factor, sizes, atlas_h)
 
-    def render_fisheye(self, eye: np.ndarray, rot: np.ndarray) -> Image:
-        """Equidistant 640 x 640 fisheye (160 deg), range along the ray, person ids."""
+    def render_fisheye(self, eye: np.ndarray, rot: np.ndarray, light: Light | None = None) -> Image:
+        """Equidistant 640 x 640 fisheye (160 deg), range along the ray, person ids; ``light``
+        (optional) overrides the renderer's default lighting."""
         if self._fisheye_maps is None:
             self._build_fisheye_maps()
         map_x, map_y, range_factor, sizes, atlas_h = self._fisheye_maps
@@ -182,7 +183,7 @@ class Cameras:
         for face, (w, h) in zip(FACES, sizes, strict=True):
             l, r, b, t = face.tans
             proj = p.computeProjectionMatrix(l * n, r * n, b * n, t * n, n, far)
-            img = self._render(eye, rot @ face.axis, rot @ face.up, w, h, proj)
+            img = self._render(eye, rot @ face.axis, rot @ face.up, w, h, proj, light)
             atlas_rgb[:h, x0 : x0 + w] = img.rgb
             atlas_z[:h, x0 : x0 + w] = img.depth_m
             atlas_id[:h, x0 : x0 + w] = img.person_id

@@ -317,9 +317,9 @@ class Simulator:
             int(k): self.cameras.render_window(eye, rot, int(k), size, light) for k in dict.fromkeys(indices)
         }
 
-    def render_fisheye(self) -> Image:
+    def render_fisheye(self, light: Light | None = None) -> Image:
         eye, rot = self.camera_pose()
-        return self.cameras.render_fisheye(eye, rot)
+        return self.cameras.render_fisheye(eye, rot, light)
 
     def scan_lidar(self) -> np.ndarray:
         s = self.rover.state

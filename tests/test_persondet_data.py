@@ -93,3 +93,17 @@ def test_training_resume_reproduces_the_uninterrupted_run(dataset, tmp_path):
     b = torch.load(resumed, weights_only=True)["state_dict"]
     for k in a:
         torch.testing.assert_close(a[k], b[k], rtol=0, atol=0)
+
+
+def test_rectified_fisheye_windows_have_boxes_from_their_own_mask(tmp_path):
+    cfg = pdata.DataConfig(
+        worlds=("island",), train_seeds=1, val_seeds=0, train_placements=2, sizes_px=(), rectified=True
+    )
+    pdata.generate(tmp_path, cfg)
+    assert pdata.window_keys(tmp_path) == ["fish160"]
+    split = pdata.load_split(tmp_path, "train", "fish160", with_mask=True)
+    assert split["size_px"] == 160 and split["rgb"].shape == (10, 160, 160, 3)
+    for pid, rows in zip(split["pid"], split["boxes"], strict=True):
+        for row in rows:
+            ys, xs = np.nonzero(pid == int(row[7]))
+            np.testing.assert_array_equal(row[1:5], [xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])

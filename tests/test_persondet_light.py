@@ -46,3 +46,12 @@ def test_light_render_arguments():
         "lightDiffuseCoeff": 0.4,
         "lightSpecularCoeff": 0.1,
     }
+
+
+def test_fisheye_without_light_is_unchanged_and_a_light_recolors_it(sim):
+    plain = sim.render_fisheye()
+    again = sim.render_fisheye(light=None)
+    np.testing.assert_array_equal(plain.rgb, again.rgb)
+    dim = sim.render_fisheye(light=Light((-1.0, 0.5, 0.3), ambient=0.2, diffuse=0.3))
+    np.testing.assert_array_equal(plain.person_id, dim.person_id)
+    assert dim.rgb.mean() < plain.rgb.mean()

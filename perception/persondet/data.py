@@ -58,7 +58,8 @@ class DataConfig:
     val_seed_base: int = VAL_SEED_BASE  # another base gives a second held-out set (threshold calibration)
     train_placements: int = 80  # per (world, seed); 5 windows per size each
     val_placements: int = 60
-    sizes_px: tuple[int, ...] = (160, 96)
+    sizes_px: tuple[int, ...] = (160, 96)  # directly rendered windows
+    rectified: bool = False  # also the fisheye, rectified into the five 160 px windows ("fish160")
     dist_m: tuple[float, float] = (1.0, 12.0)  # camera-to-person horizontal distance, uniform
     bearing_deg: float = 75.0  # in-view pedestrians within +-bearing of the rover heading
     in_view_prob: float = 0.85  # per pedestrian; the others stand anywhere free
@@ -134,34 +135,60 @@ def _place_pedestrians(sim, cfg: DataConfig, rng: np.random.Generator, eye_xy: n
     sim.place_pedestrians(np.stack(placed), vel)
 
 
+def random_placement(sim, cfg: DataConfig, rng: np.random.Generator):
+    """Rover and pedestrians to a random scene; returns the camera-to-person distances [N] (m)
+    and the lighting to render it with (None = the renderer's default)."""
+    from avsn.sim.layout import sample_free
+
+    for _ in range(200):
+        x, y = sample_free(sim.layout, rng)[0]
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        if not sim.rover.collides(x, y, yaw):
+            break
+    sim.place_robot(x, y, yaw)
+    eye, _ = sim.camera_pose()
+    _place_pedestrians(sim, cfg, rng, eye[:2], yaw)
+    ped_dist = np.linalg.norm(sim.peds.pos - eye[None, :2], axis=1)
+    light = _random_light(rng) if rng.random() < cfg.light_prob else None
+    return ped_dist, light
+
+
+def _render(sim, key: str, light, bank) -> list:
+    """The five windows of ``key``: "160" / "96" rendered directly, "fish160" rectified from the
+    fisheye with the LUT bank (perception.pipeline.rectified_view, the runtime's camera path)."""
+    if key != "fish160":
+        images = sim.render_windows(range(5), size_px=int(key), light=light)
+        return [images[k] for k in range(5)]
+    from avsn.perception.pipeline import rectified_view
+
+    fish = sim.render_fisheye(light)
+    return [rectified_view(bank, fish.rgb, None, fish.person_id, k) for k in range(5)]
+
+
 def render_shard(spec: ShardSpec, cfg: DataConfig, progress=None) -> dict[str, np.ndarray]:
     """All arrays of one shard (deterministic in cfg.seed and the spec)."""
-    from avsn.sim.layout import sample_free
     from avsn.sim.simulator import Simulator
 
     world_idx = list(cfg.worlds).index(spec.world)
     rng = np.random.default_rng(
         np.random.SeedSequence([cfg.seed, 0 if spec.split == "train" else 1, world_idx, spec.world_seed])
     )
-    rgb = {s: [] for s in cfg.sizes_px}
-    pid = {s: [] for s in cfg.sizes_px}
-    rows = {s: [] for s in cfg.sizes_px}
+    keys = [str(s) for s in cfg.sizes_px] + (["fish160"] if cfg.rectified else [])
+    rgb = {s: [] for s in keys}
+    pid = {s: [] for s in keys}
+    rows = {s: [] for s in keys}
     windows = []
+    bank = None
+    if cfg.rectified:
+        from avsn.perception.lut_bank import LutBank
+
+        bank = LutBank()
     with Simulator(spec.world, world_seed=spec.world_seed, windows=()) as sim:
         sim.reset(spec.world_seed)
         for _ in range(spec.placements):
-            for _ in range(200):
-                x, y = sample_free(sim.layout, rng)[0]
-                yaw = float(rng.uniform(-math.pi, math.pi))
-                if not sim.rover.collides(x, y, yaw):
-                    break
-            sim.place_robot(x, y, yaw)
-            eye, _ = sim.camera_pose()
-            _place_pedestrians(sim, cfg, rng, eye[:2], yaw)
-            ped_dist = np.linalg.norm(sim.peds.pos - eye[None, :2], axis=1)
-            light = _random_light(rng) if rng.random() < cfg.light_prob else None
-            for size in cfg.sizes_px:
-                images = sim.render_windows(range(5), size_px=size, light=light)
+            ped_dist, light = random_placement(sim, cfg, rng)
+            for size in keys:
+                images = _render(sim, size, light, bank)
                 for k in range(5):
                     img = images[k]
                     index = len(rgb[size])
@@ -174,7 +201,7 @@ def render_shard(spec: ShardSpec, cfg: DataConfig, progress=None) -> dict[str, n
             if progress is not None:
                 progress.update(1)
     out = {"window": np.asarray(windows, np.int8)}
-    for size in cfg.sizes_px:
+    for size in keys:
         out[f"rgb{size}"] = np.stack(rgb[size])
         out[f"pid{size}"] = np.stack(pid[size])
         out[f"boxes{size}"] = np.asarray(rows[size], np.float32).reshape(-1, len(BOX_COLUMNS))
@@ -242,8 +269,15 @@ def read_manifest(root: str | Path) -> dict:
     return manifest
 
 
-def load_split(root: str | Path, split: str, size_px: int, with_mask: bool = False) -> dict:
-    """Every finished shard of ``split`` at ``size_px``: ``rgb`` uint8 [N,S,S,3], ``boxes``
+def window_keys(root: str | Path) -> list[str]:
+    """The kinds of windows a dataset holds: "160", "96" (rendered), "fish160" (rectified)."""
+    cfg = read_manifest(root)["config"]
+    return [str(s) for s in cfg["sizes_px"]] + (["fish160"] if cfg.get("rectified") else [])
+
+
+def load_split(root: str | Path, split: str, size_px: int | str, with_mask: bool = False) -> dict:
+    """Every finished shard of ``split`` at ``size_px`` (160 or 96, or "fish160" for the
+    rectified fisheye windows): ``rgb`` uint8 [N,S,S,3], ``boxes``
     (a list of float32 [n_i,8] rows per image), ``world`` and ``world_seed`` [N], ``window`` [N],
     and ``pid`` uint8 [N,S,S] when ``with_mask``."""
     root = Path(root)
@@ -276,7 +310,7 @@ def load_split(root: str | Path, split: str, size_px: int, with_mask: bool = Fal
         "world": np.asarray(world),
         "world_seed": np.asarray(seed),
         "window": np.concatenate(window),
-        "size_px": int(size_px),
+        "size_px": int(str(size_px).removeprefix("fish")),
     }
     if with_mask:
         out["pid"] = np.concatenate(pid)

@@ -3,7 +3,9 @@ oracle (exact, and with its miss / jitter noise) and ``hog`` on held-out renders
 
 Precision and recall at IoU 0.5 for persons within 8 m (the care / ignore rule of metrics.py),
 on the ``val`` split (world seeds the training never saw), for 160 px (rectified) and 96 px
-(fast-path) windows; the learned detector's precision-recall curve with its operating point at
+(fast-path) windows rendered directly, and for 160 px windows rectified from the 640 px fisheye
+with the LUT bank (the runtime's camera path: fresh placements in the same held-out layouts);
+the learned detector's precision-recall curve with its operating point at
 the shipped score threshold; per-window latency of each detector on one thread. Writes
 ``docs/results/detector/detector_eval.{md,json}``.
 """
@@ -43,6 +45,43 @@ def run_detector(det: Detector, split: dict, limit: int | None = None, desc: str
     return counts
 
 
+def rectified_split(data: str, placements: int, seed: int = 0) -> dict:
+    """Windows rectified from fisheye renders (``perception.pipeline.rectified_view``, the
+    runtime's camera path) of ``placements`` new scenes per held-out (world, seed) of ``data``;
+    boxes from the rectified person mask by the same rule."""
+    from avsn.config import from_dict
+    from avsn.sim.simulator import Simulator
+
+    from ..lut_bank import LutBank
+    from ..pipeline import rectified_view
+    from .boxes import person_boxes
+    from .data import DataConfig, random_placement, read_manifest
+
+    manifest = read_manifest(data)
+    cfg = from_dict(DataConfig, manifest["config"])
+    bank = LutBank()
+    rgb, pid, boxes = [], [], []
+    shards = [s for s in manifest["shards"] if s["split"] == "val"]
+    with tqdm(total=placements * len(shards), desc="rectified renders", leave=False) as bar:
+        for shard in shards:
+            world_idx = list(cfg.worlds).index(shard["world"])
+            rng = np.random.default_rng(np.random.SeedSequence([seed, 2, world_idx, shard["world_seed"]]))
+            with Simulator(shard["world"], world_seed=shard["world_seed"], windows=()) as sim:
+                sim.reset(shard["world_seed"])
+                for _ in range(placements):
+                    ped_dist, _ = random_placement(sim, cfg, rng)  # the fisheye keeps the default light
+                    fish = sim.render_fisheye()
+                    for k in range(5):
+                        view = rectified_view(bank, fish.rgb, None, fish.person_id, k)
+                        b, ids, n = person_boxes(view.person_id)
+                        rows = [(0, *box, ped_dist[i - 1], c, i) for box, i, c in zip(b, ids, n, strict=True)]
+                        boxes.append(np.asarray(rows, np.float32).reshape(-1, 8))
+                        rgb.append(view.rgb)
+                        pid.append(view.person_id)
+                    bar.update(1)
+    return {"rgb": np.stack(rgb), "pid": np.stack(pid), "boxes": boxes, "size_px": rgb[0].shape[0]}
+
+
 def latency_ms(det: Detector, split: dict, n: int = 100) -> float:
     views = [
         WindowView(split["rgb"][i % len(split["rgb"])], None, split["pid"][i % len(split["rgb"])])
@@ -62,7 +101,9 @@ def operating_point(curve: list[dict], threshold: float) -> dict | None:
     return above[-1] if above else None
 
 
-def evaluate(data: str, weights: str | None, sizes: list[int], hog_limit: int | None) -> dict:
+def evaluate(
+    data: str, weights: str | None, sizes: list[int], hog_limit: int | None, rectified_placements: int = 0
+) -> dict:
     torch.set_num_threads(1)
     learned = LearnedDetector(weights)
     shipped = learned.score_threshold
@@ -101,6 +142,16 @@ def evaluate(data: str, weights: str | None, sizes: list[int], hog_limit: int | 
         ok = [p for p in curve if p["precision"] >= 0.9]
         entry["best_recall_at_precision_0.9"] = max(ok, key=lambda p: p["recall"]) if ok else None
         result["sizes"][str(size)] = entry
+    if rectified_placements > 0:
+        split = rectified_split(data, rectified_placements)
+        entry = {"windows": len(split["rgb"]), "placements_per_layout": rectified_placements, "detectors": {}}
+        for name, det in detectors.items():
+            if name == "hog":
+                continue
+            entry["detectors"][name] = run_detector(det, split, desc=f"{name} rectified").summary()
+            entry["detectors"][name]["windows"] = len(split["rgb"])
+            log.info("rectified 160 px %s: %s", name, entry["detectors"][name])
+        result["rectified"] = entry
     return result
 
 
@@ -149,6 +200,24 @@ def markdown(result: dict, command: str) -> str:
                 f"(precision {best['precision']:.3f}, threshold {best['threshold']:.3f})."
             )
         lines.append("")
+    if "rectified" in result:
+        entry = result["rectified"]
+        lines += [
+            f"## 160 px windows rectified from the fisheye ({entry['windows']} windows)",
+            "",
+            "The runtime's camera path: the 640 px fisheye rendered and rectified with the LUT bank "
+            f"(bilinear rgb, nearest person mask), {entry['placements_per_layout']} new placements per "
+            "held-out layout, the renderer's default light.",
+            "",
+            "| detector | precision | recall | TP | FP | FN | ignored |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for name, c in entry["detectors"].items():
+            lines.append(
+                f"| {name} | {c['precision']:.3f} | {c['recall']:.3f} | {c['tp']} | {c['fp']} | {c['fn']} "
+                f"| {c['ignored']} |"
+            )
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -160,13 +229,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoint", default=None, help="weights file (default: the shipped weights)")
     ap.add_argument("--sizes", default="160,96", help="window sizes to evaluate (comma separated)")
     ap.add_argument("--hog-limit", type=int, default=None, help="evaluate hog on the first N windows only")
+    ap.add_argument(
+        "--rectified-placements",
+        type=int,
+        default=40,
+        help="new scenes per held-out layout rendered as fisheye and rectified (0: skip)",
+    )
     ap.add_argument("--out", default="docs/results/detector", help="folder for detector_eval.{md,json}")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [persondet-eval] %(levelname)s %(message)s")
     command = " ".join(
         ["python -m avsn.perception.persondet.evaluate", *(sys.argv[1:] if argv is None else argv)]
     )
-    result = evaluate(args.data, args.checkpoint, [int(s) for s in args.sizes.split(",")], args.hog_limit)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    result = evaluate(args.data, args.checkpoint, sizes, args.hog_limit, args.rectified_placements)
     result["command"] = command
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,7 +4,7 @@ ship ``perception/weights/person_detector.pt`` from a run.
 
 ``--calibrate-on DATA`` sets the stored score threshold from a calibration set (the ``val`` split
 of a dataset whose layouts neither training nor evaluation uses, see data.py): the threshold with
-the largest min(precision, recall) over its 160 and 96 px windows together.
+the largest min(precision, recall) over all its windows together (repeatable: several sets pool).
 """
 
 from __future__ import annotations
@@ -32,17 +32,20 @@ def export(checkpoint: str | Path, weights: str | Path, score_threshold: float |
     save_weights(weights, model, threshold, info)
 
 
-def calibrate(weights: str | Path, data: str | Path, sizes=(160, 96)) -> dict:
-    """The balanced operating point of ``weights`` on the ``val`` split of ``data``."""
+def calibrate(weights: str | Path, data: list[str | Path]) -> dict:
+    """The balanced operating point of ``weights`` on the ``val`` split of every window kind of
+    every dataset in ``data`` together."""
     from . import metrics
-    from .data import load_split
+    from .data import load_split, window_keys
     from .detector import LearnedDetector
     from .evaluate import run_detector
 
     det = LearnedDetector(weights, score_threshold=0.05)
     counts = metrics.Counts()
-    for size in sizes:
-        counts += run_detector(det, load_split(data, "val", size, with_mask=True), desc=f"calibrate {size}px")
+    for root in data:
+        for key in window_keys(root):
+            split = load_split(root, "val", key, with_mask=True)
+            counts += run_detector(det, split, desc=f"calibrate {key}")
     return metrics.balanced_threshold(metrics.pr_curve(counts))
 
 

@@ -27,7 +27,7 @@ from avsn.config import from_dict, load_yaml, override, to_dict
 
 from . import metrics
 from .augment import PhotometricConfig, flip_boxes, photometric
-from .data import load_split
+from .data import load_split, window_keys
 from .decode import decode
 from .losses import detection_loss
 from .net import STRIDE, NetConfig, PersonNet, normalize
@@ -46,7 +46,9 @@ class TrainError(RuntimeError):
 class TrainConfig:
     net: NetConfig = dataclasses.field(default_factory=NetConfig)
     photometric: PhotometricConfig = dataclasses.field(default_factory=PhotometricConfig)
-    sizes_px: tuple[int, ...] = (160, 96)  # which renders of the dataset to train on
+    sizes_px: tuple[int, ...] = (160, 96)  # which rendered windows of the data to train on
+    rectified: bool = True  # and the rectified fisheye windows ("fish160") where the data has them
+    init_from: str | None = None  # start from these weights (a checkpoint or weights file)
     min_pixels: int = 12  # persons with fewer visible pixels are no positives (the sim rule)
     batch_size: int = 32
     steps: int = 3000
@@ -129,7 +131,7 @@ def _rng_state(rng: np.random.Generator, gen: torch.Generator) -> dict:
 
 
 def train(
-    data: str | Path, out: str | Path, cfg: TrainConfig, command: str = "", stop_at: int | None = None
+    data: str | Path | list, out: str | Path, cfg: TrainConfig, command: str = "", stop_at: int | None = None
 ) -> Path | None:
     """Train (or resume) in ``out``; returns the exported weights file, or None when ``stop_at``
     (a step count, for splitting a run into sessions) ended this call before ``cfg.steps``."""
@@ -143,6 +145,10 @@ def train(
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     step = 0
+    if cfg.init_from and not ckpt_path.exists():
+        blob = torch.load(cfg.init_from, map_location="cpu", weights_only=False)
+        model.load_state_dict(blob["model"] if "model" in blob else blob["state_dict"])
+        log.info("initialized from %s", cfg.init_from)
     if ckpt_path.exists():
         ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False)
         if ckpt["config"] != to_dict(cfg):
@@ -154,10 +160,20 @@ def train(
         step = int(ckpt["step"])
         log.info("resumed from %s at step %d", ckpt_path, step)
 
-    log.info("loading %s (sizes %s)", data, list(cfg.sizes_px))
-    parts = [prepare(load_split(data, "train", s), cfg.net.input_px, cfg.min_pixels) for s in cfg.sizes_px]
+    data_dirs = [data] if isinstance(data, (str, Path)) else list(data)
+    parts = []
+    for root in data_dirs:
+        have = window_keys(root)
+        wanted = [str(k) for k in cfg.sizes_px] + (["fish160"] if cfg.rectified else [])
+        for key in [k for k in wanted if k in have]:
+            log.info("loading %s windows %s", root, key)
+            parts.append(prepare(load_split(root, "train", key), cfg.net.input_px, cfg.min_pixels))
+    if not parts:
+        raise TrainError(
+            f"{data_dirs}: no training windows of kinds {list(cfg.sizes_px)} (rectified {cfg.rectified})"
+        )
     images = Images(np.concatenate([p.rgb for p in parts]), [b for p in parts for b in p.boxes])
-    val = load_split(data, "val", cfg.sizes_px[0])
+    val = load_split(data_dirs[0], "val", window_keys(data_dirs[0])[0])
     n_pos = sum(len(b) for b in images.boxes)
     log.info(
         "%d training windows (%d person boxes), %d held-out windows", len(images.rgb), n_pos, len(val["rgb"])
@@ -215,7 +231,7 @@ def train(
         log.info("stopped at step %d of %d; rerun to resume", step, cfg.steps)
         return None
     weights = out / "person_detector.pt"
-    info = {"steps": step, "data": str(data), "command": command, "config": to_dict(cfg)}
+    info = {"steps": step, "data": [str(d) for d in data_dirs], "command": command, "config": to_dict(cfg)}
     save_weights(weights, model, cfg.score_threshold, info)
     log.info("exported %s", weights)
     return weights
@@ -223,7 +239,12 @@ def train(
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="avsn-train detector", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--data", required=True, help="directory made by `avsn-dataset detector`")
+    ap.add_argument(
+        "--data",
+        required=True,
+        action="append",
+        help="directory made by `avsn-dataset detector` (repeatable)",
+    )
     ap.add_argument("--out", required=True, help="run directory (resumed if it holds a checkpoint)")
     ap.add_argument("--config", help="YAML file with TrainConfig fields")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a field")
