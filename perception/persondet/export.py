@@ -55,7 +55,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("weights")
     ap.add_argument("--score-threshold", type=float, default=None, help="default: the run's")
     ap.add_argument(
-        "--calibrate-on", default=None, metavar="DATA", help="choose the threshold on DATA's val split"
+        "--calibrate-on",
+        action="append",
+        default=[],
+        metavar="DATA",
+        help="choose the threshold on DATA's val split (repeatable)",
     )
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
