@@ -30,6 +30,27 @@ class Image:
 
 
 @dataclasses.dataclass(frozen=True)
+class Light:
+    """TinyRenderer lighting for one render (data generation varies it; None keeps pybullet's own).
+
+    ``direction`` points from the scene towards the light, in the world frame.
+    """
+
+    direction: tuple[float, float, float] = (1.0, 1.0, 3.0)
+    ambient: float = 0.6
+    diffuse: float = 0.35
+    specular: float = 0.05
+
+    def render_kwargs(self) -> dict:
+        return {
+            "lightDirection": [float(c) for c in self.direction],
+            "lightAmbientCoeff": float(self.ambient),
+            "lightDiffuseCoeff": float(self.diffuse),
+            "lightSpecularCoeff": float(self.specular),
+        }
+
+
+@dataclasses.dataclass(frozen=True)
 class _Face:
     axis: np.ndarray  # optical axis in the body frame
     up: np.ndarray  # image up in the body frame
@@ -68,10 +89,18 @@ class Cameras:
         self._fisheye_maps = None
 
     # ------------------------------------------------------------ core render
-    def _render(self, eye, axis_w, up_w, width, height, proj) -> Image:
+    def _render(self, eye, axis_w, up_w, width, height, proj, light: Light | None = None) -> Image:
         view = p.computeViewMatrix(list(eye), list(eye + axis_w), list(up_w))
+        lighting = {} if light is None else light.render_kwargs()
         _, _, rgba, zbuf, seg = p.getCameraImage(
-            width, height, view, proj, renderer=self.renderer, shadow=0, physicsClientId=self.client
+            width,
+            height,
+            view,
+            proj,
+            renderer=self.renderer,
+            shadow=0,
+            physicsClientId=self.client,
+            **lighting,
         )
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
         seg = np.asarray(seg).reshape(height, width)
@@ -85,16 +114,22 @@ class Cameras:
         return Image(rgb, depth, pid)
 
     def render_window(
-        self, eye: np.ndarray, rot: np.ndarray, index: int, size_px: int = cm.WINDOW_SIZE_PX
+        self,
+        eye: np.ndarray,
+        rot: np.ndarray,
+        index: int,
+        size_px: int = cm.WINDOW_SIZE_PX,
+        light: Light | None = None,
     ) -> Image:
         """Pinhole window ``index`` (0..4), 40 deg, z-depth (fast path).
 
         At the contract's 160 px it has exactly the LUT bank's intrinsics; a
         smaller ``size_px`` (e.g. the agent's 96) keeps the field of view, so it
-        is that window downscaled (f = size/2 / tan 20 deg).
+        is that window downscaled (f = size/2 / tan 20 deg). ``light`` (optional) overrides
+        the renderer's default lighting.
         """
         yaw = cm.yaw_rotation(cm.window_yaw_rad(index))
-        return self._render(eye, rot @ yaw @ _X, rot @ _Z, size_px, size_px, self.window_proj)
+        return self._render(eye, rot @ yaw @ _X, rot @ _Z, size_px, size_px, self.window_proj, light)
 
     def render_pinhole(self, eye, rot, size_px: int, fov_deg: float, yaw_rad: float = 0.0) -> Image:
         proj = p.computeProjectionMatrixFOV(fov_deg, 1.0, self.cfg.near_m, self.cfg.far_m)
@@ -133,8 +168,9 @@ class Cameras:
         range_factor[~inside] = 0.0
         self._fisheye_maps = (map_x, map_y, range_factor, sizes, atlas_h)
 
-    def render_fisheye(self, eye: np.ndarray, rot: np.ndarray) -> Image:
-        """Equidistant 640 x 640 fisheye (160 deg), range along the ray, person ids."""
+    def render_fisheye(self, eye: np.ndarray, rot: np.ndarray, light: Light | None = None) -> Image:
+        """Equidistant 640 x 640 fisheye (160 deg), range along the ray, person ids; ``light``
+        (optional) overrides the renderer's default lighting."""
         if self._fisheye_maps is None:
             self._build_fisheye_maps()
         map_x, map_y, range_factor, sizes, atlas_h = self._fisheye_maps
@@ -147,7 +183,7 @@ class Cameras:
         for face, (w, h) in zip(FACES, sizes, strict=True):
             l, r, b, t = face.tans
             proj = p.computeProjectionMatrix(l * n, r * n, b * n, t * n, n, far)
-            img = self._render(eye, rot @ face.axis, rot @ face.up, w, h, proj)
+            img = self._render(eye, rot @ face.axis, rot @ face.up, w, h, proj, light)
             atlas_rgb[:h, x0 : x0 + w] = img.rgb
             atlas_z[:h, x0 : x0 + w] = img.depth_m
             atlas_id[:h, x0 : x0 + w] = img.person_id
