@@ -79,10 +79,10 @@ def bench_frames(world: str, n: int, cache_dir: str | None) -> dict:
     }
 
 
-def bench_env(world: str, steps: int, camera: str) -> dict:
+def bench_env(world: str, steps: int, camera: str, **options) -> dict:
     from avsn.sim.env import AVSNEnv
 
-    env = AVSNEnv(world, camera=camera)
+    env = AVSNEnv(world, camera=camera, **options)
     rng = np.random.default_rng(0)
     env.reset(seed=0)
     actions = rng.integers(0, 180, steps)
@@ -114,12 +114,22 @@ def bench_sim_baseline(world: str, steps: int, window_px: int = 96) -> dict:
     return {"steps": steps, "steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu}
 
 
+def torch_threads_one() -> None:
+    """One core, like every other figure here (torch would otherwise take both)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m avsn.perception.bench", description=__doc__.split("\n")[0])
     p.add_argument("--world", default="inspection")
     p.add_argument("--frames", type=int, default=500, help="repetitions of each per-frame timing")
     p.add_argument("--steps", type=int, default=1000, help="environment steps (fast path and baseline)")
     p.add_argument("--fisheye-steps", type=int, default=100, help="environment steps on the fisheye path")
+    p.add_argument(
+        "--heat-steps", type=int, default=300, help="fast-path steps with heat='attention' (0: skip)"
+    )
     p.add_argument("--lut-cache-dir", default=None)
     p.add_argument("--json", help="also write the figures here")
     args = p.parse_args(argv)
@@ -130,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
     out["env_fast"] = bench_env(args.world, args.steps, "fast")
     if args.fisheye_steps:
         out["env_fisheye"] = bench_env(args.world, args.fisheye_steps, "fisheye")
+    if args.heat_steps:
+        torch_threads_one()
+        out["env_fast_learned"] = bench_env(args.world, args.heat_steps, "fast", detector="learned")
+        out["env_fast_attention"] = bench_env(args.world, args.heat_steps, "fast", heat="attention")
     out["load_avg_end"] = os.getloadavg()[0]
     f = out["frame"]
     print(f"world {args.world}, one core, load average {out['load_avg']:.1f} -> {out['load_avg_end']:.1f}")
@@ -145,7 +159,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'environment':<52}{'steps/s':>9}{'(CPU s)':>9}")
     for name, key in (("simulator alone, 1 window 96 px (baseline)", "sim_alone_1_window_96px"),
                       ("env, fast camera path, heat none", "env_fast"),
-                      ("env, fisheye camera path, heat none", "env_fisheye")):  # fmt: skip
+                      ("env, fisheye camera path, heat none", "env_fisheye"),
+                      ("env, fast path, learned detector, heat none", "env_fast_learned"),
+                      ("env, fast path, heat attention at 5 Hz", "env_fast_attention")):  # fmt: skip
         if key in out:
             r = out[key]
             print(f"{name:<52}{r['steps_per_s']:>9.1f}{r['steps_per_cpu_s']:>9.1f}")

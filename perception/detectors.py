@@ -189,7 +189,7 @@ def make_detector(name: str, **params) -> Detector:
 
 # what ``detector: auto`` means for a frame: the renderer's mask where there is one (sim), else a
 # detector that works on camera images
-AUTO_WITH_MASK, AUTO_WITHOUT_MASK = "sim", "hog"
+AUTO_WITH_MASK, AUTO_WITHOUT_MASK = "sim", "learned"
 
 
 def resolve_detector_name(name: str, has_person_mask: bool) -> str:

@@ -18,7 +18,8 @@ fresh (zeros otherwise) and the proprioception of ``robot_state``, and writes ``
 with ``inputs_fresh`` saying which inputs were fresh (bits: 0 fisheye_frame, 1 robot_state,
 2 attention_heatmap, 3 r1_action). Blocks whose writer is not in the run (a video run has no
 ``robot_state``) are simply not read. ``detector: auto`` uses ``sim`` on frames with a person
-mask and ``hog`` otherwise; ``depth: auto`` uses ``sim`` where there is depth, else ``none``.
+mask and ``learned`` (the detector trained on our renders) otherwise; ``depth: auto`` uses
+``sim`` where there is depth, else ``none``.
 """
 
 from __future__ import annotations
@@ -121,7 +122,9 @@ class FrameAcquisitionRole(Role):
 class FusionRole(Role):
     @dataclasses.dataclass(frozen=True)
     class Params:
-        detector: str = "auto"  # auto | sim | hog | onnx-yolo (auto: sim with a person mask, else hog)
+        detector: str = (
+            "auto"  # auto | sim | learned | hog | onnx-yolo (auto: sim with a person mask, else learned)
+        )
         depth: str = "auto"  # auto | sim | onnx | none (auto: sim with depth, else none)
         detector_params: dict[str, Any] = dataclasses.field(default_factory=dict)
         depth_params: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -154,6 +157,10 @@ class FusionRole(Role):
     def setup(self) -> None:
         self.bank = LutBank(cache_dir=self.params.lut_cache_dir)
         self.fusion_config = FusionConfig(stats=self.params.stats)
+        # build the perception the frames will most likely need now, not in the first step (loading
+        # a learned detector takes longer than a heartbeat): sim frames carry a mask and depth
+        sim_frames = "camera_raw" in self.ctx.layout.blocks
+        self._perception_for(has_ids=sim_frames, has_depth=sim_frames)
         self.log.info(
             "LUT bank %s; detector %s, depth %s", self.bank.path, self.params.detector, self.params.depth
         )

@@ -23,7 +23,7 @@ roles:
   - name: fusion
     kind: fusion
     startup_timeout_s: 60
-    params: {{lut_cache_dir: "{cache}"}}
+    params: {{detector: hog, lut_cache_dir: "{cache}"}}  # hog: no model to load before the short video ends
 """
 
 
@@ -140,9 +140,13 @@ def test_fusion_uses_the_heatmap_only_while_it_is_fresh(tmp_path, monkeypatch, v
         def write_heat():
             heat.write({"heatmap": heatmap, "density": np.zeros(192, np.float32)})
 
-        write_heat()
+        def fresh_observation():
+            write_heat()  # keep it fresh until fusion (which loads its detector first) has used it
+            s = obs.read()
+            return s is not None and int(s.data["inputs_fresh"]) & 4 and s
+
         fresh = run.wait_for(
-            lambda: (s := obs.read()) is not None and int(s.data["inputs_fresh"]) & 4 and s,
+            fresh_observation,
             timeout=30,
             what="an observation with a fresh heatmap",
         )

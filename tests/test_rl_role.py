@@ -161,7 +161,13 @@ def test_default_run_is_the_pipeline_driven_by_goal_seek_scan(tmp_path, monkeypa
     from avsn.runtime.run_config import default_run_config_path, load_run_config
 
     config = load_run_config(None)
-    assert [r.name for r in config.roles] == ["sim", "frame_acquisition", "fusion", "rl"]
+    assert [r.name for r in config.roles] == [
+        "sim",
+        "frame_acquisition",
+        "attention_inference",
+        "fusion",
+        "rl",
+    ]
     assert config.roles[0].params["world"] == "inspection"
     assert config.roles[-1].params["policy"] == "goal_seek_scan"
 
@@ -182,6 +188,15 @@ def test_default_run_is_the_pipeline_driven_by_goal_seek_scan(tmp_path, monkeypa
             )
 
         run.wait_for(moving, timeout=60, what="the rover driven by the policy")
+        # the attention model answers once its 2 s history is full, and fusion passes it on
+        heat = run.block("attention_heatmap")
+        run.wait_for(lambda: (h := heat.read()) is not None and h.valid, timeout=30, what="a heatmap")
+        obs = run.block("r1_observation")
+        run.wait_for(
+            lambda: (o := obs.read()) is not None and int(o.data["inputs_fresh"]) & 4,
+            timeout=15,
+            what="an observation with the heatmap",
+        )
         run.wait_for(
             lambda: "rl (policy goal_seek_scan)" in run.stdout(), timeout=15, what="the status table"
         )

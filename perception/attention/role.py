@@ -38,7 +38,7 @@ from .heat_source import AttentionHeat
 class AttentionInferenceRole(Role):
     @dataclasses.dataclass(frozen=True)
     class Params:
-        detector: str = "auto"  # the center view's person masks: auto (sim with a mask, else hog) | any
+        detector: str = "auto"  # the center view's person masks: auto (sim with a mask, else learned) | any
         detector_params: dict[str, Any] = dataclasses.field(default_factory=dict)
         weights: str | None = None  # attention checkpoint (None: the shipped CPU-preset weights)
         model_period_s: float = 0.2  # realtime: least time between two model runs
@@ -75,6 +75,8 @@ class AttentionInferenceRole(Role):
         import torch
 
         torch.set_num_threads(max(1, int(self.params.threads)))
+        # the detector the frames will most likely need (sim frames carry a person mask), now
+        self._heat_for(resolve_detector_name(self.params.detector, "camera_raw" in self.ctx.layout.blocks))
         self.log.info(
             "attention model loaded; detector %s; LUT bank %s", self.params.detector, self.bank.path
         )
