@@ -1,13 +1,10 @@
-"""``avsn-train PART ...``: one entry point for every trainer.
-
-Each part registers its trainer here by module path; the module is imported only
-when asked for, so ``avsn-train agent`` never imports the perception stack.
-"""
+"""``avsn-train PART ...``: one entry point for every trainer (see :mod:`avsn.parts_cli`)."""
 
 from __future__ import annotations
 
-import importlib
 import sys
+
+from .parts_cli import run_part
 
 TRAINERS = {
     "agent": "avsn.agent.train",
@@ -17,16 +14,7 @@ TRAINERS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in TRAINERS:
-        known = ", ".join(sorted(TRAINERS))
-        if argv and argv[0] not in ("-h", "--help"):
-            print(f"avsn-train: unknown part {argv[0]!r}; expected one of: {known}", file=sys.stderr)
-            return 2
-        print(f"usage: avsn-train {{{known}}} [options]   (avsn-train PART --help for its options)")
-        return 0
-    module = importlib.import_module(TRAINERS[argv[0]])
-    return int(module.main(argv[1:]) or 0)
+    return run_part("avsn-train", TRAINERS, argv)
 
 
 if __name__ == "__main__":

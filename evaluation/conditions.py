@@ -1,9 +1,10 @@
 """The paper's evaluation conditions (Table 1) and what each needs to run.
 
 A condition names a policy (loaded with :func:`avsn.agent.policy.load_policy`) and the environment
-settings it is evaluated under. The learned conditions need a trained checkpoint (and Attention /
-Active Vision the attention model of issue 7); without one a condition is *missing*: it is listed
-as such in every table, never filled in by another policy.
+settings it is evaluated under. The learned conditions need a trained DreamerV3 checkpoint
+(Attention and Active Vision run with the shipped attention model as their heat source); without
+one a condition is *missing*: it is listed as such in every table, never filled in by another
+policy.
 """
 
 from __future__ import annotations
@@ -36,9 +37,9 @@ CONDITIONS: dict[str, Condition] = {
         Condition("YOLO+Depth", None, needs="a trained DreamerV3 checkpoint with detector+depth, no heat"),
         Condition("No Social Nav", None, needs="a trained DreamerV3 checkpoint without the proxemic reward"),
         Condition("Attention", None, env_kwargs={"heat": "attention", "fixed_gaze": True},
-                  needs="the attention model (issue 7) and a trained checkpoint"),
+                  needs="a trained DreamerV3 checkpoint (heat: the shipped attention model)"),
         Condition("Active Vision", None, env_kwargs={"heat": "attention"},
-                  needs="the attention model (issue 7) and a trained checkpoint"),
+                  needs="a trained DreamerV3 checkpoint (heat: the shipped attention model)"),
     )
 }  # fmt: skip
 

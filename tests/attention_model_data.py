@@ -5,9 +5,12 @@ velocity; its mask is the box, its heat the occupancy heatmap of the box."""
 from __future__ import annotations
 
 import numpy as np
+import torch
 
+from avsn.perception.attention import weights
 from avsn.perception.attention.dataset import DatasetWriter, EpisodePlan
 from avsn.perception.attention.frames import box_mask
+from avsn.perception.attention.net import AttentionNet, make_config
 from avsn.perception.attention.targets import occupancy_heatmap
 
 
@@ -35,3 +38,10 @@ def write_tiny_dataset(root, train_episodes: int = 2, val_episodes: int = 1, fra
                 rgb[mask > 0] = (220, 180, 90)
                 ep.add_frame(rgb, mask, occupancy_heatmap(box), box, [k], [1.0])
     w.finalize()
+
+
+def write_tiny_weights(path, meta: dict | None = None):
+    """An untrained ``tiny``-preset weights file (seeded): the real loading and inference path,
+    in milliseconds."""
+    torch.manual_seed(0)
+    return weights.save_atomic(weights.record(AttentionNet(make_config("tiny")), "tiny", meta), path)

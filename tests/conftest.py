@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import pytest
 
+TORCH_TEST_PREFIXES = ("test_agent", "test_attention", "test_persondet")
+
 
 @pytest.fixture(autouse=True)
 def one_torch_thread(request):
-    """Agent tests run torch on one intra-op thread: on a shared 2-core machine two threads ran
-    ~40x slower under load. Other tests never import torch (runtime and sim do not need it)."""
-    if not request.module.__name__.startswith("test_agent"):
+    """Tests of the torch parts (agent, attention model, person detector) run torch on one
+    intra-op thread: on a shared 2-core machine two threads ran ~40x slower under load. Other
+    tests do not import torch (runtime and sim do not need it)."""
+    if not request.module.__name__.startswith(TORCH_TEST_PREFIXES):
         yield
         return
     import torch

@@ -115,3 +115,25 @@ class Run:
         sweep(self.run_id)
         self.out.close()
         self.err.close()
+
+
+def record_lockstep_run(tmp_path, config_text: str, record, frames: int, tag: str, timeout=90.0) -> list:
+    """Run ``config_text`` (a lockstep run whose rl role records to ``record``) until ``frames``
+    steps are recorded; returns the first ``frames`` records, checked to be frames 0, 1, 2, ..."""
+    from avsn.agent.role import read_recording
+
+    config = tmp_path / f"run_{tag}.yaml"
+    config.write_text(config_text)
+    run = Run(tmp_path, config, unique_run_id(tag), "--duration", str(int(timeout) + 60))
+    try:
+        run.wait_manifest(timeout=30)
+        run.wait_for(
+            lambda: record.is_file() and len(read_recording(record)) >= frames,
+            timeout=timeout,
+            what=f"{frames} recorded rl steps",
+        )
+    finally:
+        run.cleanup()
+    recs = read_recording(record)[:frames]
+    assert [r["frame_id"] for r in recs] == list(range(frames))
+    return recs

@@ -3,26 +3,14 @@
 import json
 
 import pytest
-import torch
-from attention_model_data import write_tiny_dataset
+from attention_model_data import write_tiny_dataset, write_tiny_weights
 
-from avsn.perception.attention import weights
 from avsn.perception.attention.evaluate import main
-from avsn.perception.attention.net import AttentionNet, make_config
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def test_evaluate_writes_the_table_and_scores_the_baselines(tmp_path, capsys):
     write_tiny_dataset(tmp_path / "ds", train_episodes=1, val_episodes=1)
-    torch.manual_seed(0)
-    ckpt = weights.save_atomic(weights.record(AttentionNet(make_config("tiny")), "tiny"), tmp_path / "w.pt")
+    ckpt = write_tiny_weights(tmp_path / "w.pt")
     out = tmp_path / "results"
     args = ["--data", str(tmp_path / "ds"), "--checkpoint", str(ckpt), "--out", str(out), "--no-progress"]
     assert main(args) == 0

@@ -3,31 +3,19 @@
 import numpy as np
 import pytest
 import torch
+from attention_model_data import write_tiny_weights
 
-from avsn.perception.attention import weights
 from avsn.perception.attention.inference import (
     HeatmapPredictor,
     InputError,
     WeightsError,
     WeightsNotFoundError,
 )
-from avsn.perception.attention.net import AttentionNet, make_config
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 @pytest.fixture(scope="module")
 def tiny_weights(tmp_path_factory):
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp("w") / "tiny.pt"
-    weights.save_atomic(weights.record(AttentionNet(make_config("tiny")), "tiny", {"step": 0}), path)
-    return path
+    return write_tiny_weights(tmp_path_factory.mktemp("w") / "tiny.pt", {"step": 0})
 
 
 def _inputs(t=5):

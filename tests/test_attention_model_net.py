@@ -8,14 +8,6 @@ from avsn.perception.attention.net import AttentionNet, make_config, normalize
 from avsn.perception.attention.train import lr_factor
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def _inputs(batch, seed=0):
     g = torch.Generator().manual_seed(seed)
     rgb = torch.randint(0, 256, (batch, 5, 320, 320, 3), dtype=torch.uint8, generator=g)

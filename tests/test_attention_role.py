@@ -7,13 +7,10 @@ A small untrained network stands in for the shipped weights (same code path, fas
 from __future__ import annotations
 
 import numpy as np
-import torch
-from runtime_helpers import Run, unique_run_id
+from attention_model_data import write_tiny_weights
+from runtime_helpers import record_lockstep_run
 
 from avsn.agent.policy import OBSERVATION_KEYS, load_policy, policy_inputs
-from avsn.agent.role import read_recording
-from avsn.perception.attention import weights
-from avsn.perception.attention.net import AttentionNet, make_config
 from avsn.sim.env import AVSNEnv
 
 FRAMES = 26
@@ -41,31 +38,18 @@ roles:
 """
 
 
-def _tiny_weights(path):
-    torch.manual_seed(0)
-    model = AttentionNet(make_config("tiny"))
-    weights.save_atomic(weights.record(model, "tiny"), path)
-    return path
-
-
 def test_lockstep_pipeline_with_attention_equals_the_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
-    w = _tiny_weights(tmp_path / "tiny.pt")
+    w = write_tiny_weights(tmp_path / "tiny.pt")
     record = tmp_path / "rl.msgpack"
-    config = tmp_path / "run_lockstep_heat.yaml"
-    config.write_text(CONFIG.format(frames=FRAMES, cache=tmp_path / "lut", record=record, weights=w))
-    run = Run(tmp_path, config, unique_run_id("lockheat"), "--duration", "180")
-    try:
-        run.wait_manifest(timeout=30)
-        run.wait_for(
-            lambda: record.is_file() and len(read_recording(record)) >= FRAMES,
-            timeout=150,
-            what=f"{FRAMES} recorded rl steps",
-        )
-    finally:
-        run.cleanup()
-    recs = read_recording(record)[:FRAMES]
-    assert [r["frame_id"] for r in recs] == list(range(FRAMES))
+    recs = record_lockstep_run(
+        tmp_path,
+        CONFIG.format(frames=FRAMES, cache=tmp_path / "lut", record=record, weights=w),
+        record,
+        FRAMES,
+        "lockheat",
+        timeout=150,
+    )
 
     env = AVSNEnv(
         "island", camera="fisheye", heat="attention", heat_weights=str(w), heat_period_s=0.0,

@@ -5,10 +5,9 @@ and actions. Both drive with the same seeded random policy; rl records what it s
 from __future__ import annotations
 
 import numpy as np
-from runtime_helpers import Run, unique_run_id
+from runtime_helpers import record_lockstep_run
 
 from avsn.agent.policy import OBSERVATION_KEYS, load_policy, policy_inputs
-from avsn.agent.role import read_recording
 from avsn.sim.env import AVSNEnv
 
 FRAMES = 12
@@ -34,20 +33,14 @@ roles:
 def test_pipeline_and_environment_agree_byte_for_byte(tmp_path, monkeypatch):
     monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
     record = tmp_path / "rl.msgpack"
-    config = tmp_path / "run_lockstep.yaml"
-    config.write_text(CONFIG.format(frames=FRAMES, cache=tmp_path / "lut", record=record))
-    run = Run(tmp_path, config, unique_run_id("lock"), "--duration", "120")
-    try:
-        run.wait_manifest(timeout=30)
-        run.wait_for(
-            lambda: record.is_file() and len(read_recording(record)) >= FRAMES,
-            timeout=90,
-            what=f"{FRAMES} recorded rl steps",
-        )
-    finally:
-        run.cleanup()
-    recs = read_recording(record)[:FRAMES]
-    assert [r["frame_id"] for r in recs] == list(range(FRAMES))
+    recs = record_lockstep_run(
+        tmp_path,
+        CONFIG.format(frames=FRAMES, cache=tmp_path / "lut", record=record),
+        record,
+        FRAMES,
+        "lock",
+        timeout=90,
+    )
 
     env = AVSNEnv("island", camera="fisheye", lut_cache_dir=str(tmp_path / "lut"))
     policy = load_policy("random", seed=3)
