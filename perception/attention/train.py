@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import random
 import sys
 import time
@@ -33,6 +32,7 @@ import torch
 
 from avsn.config import ConfigError, from_dict, load_yaml, override, to_dict
 
+from ..schedules import warmup_cosine
 from . import weights
 from .losses import attention_loss
 from .metrics import MetricSums
@@ -86,13 +86,8 @@ class TrainError(RuntimeError):
 
 
 def lr_factor(step: int, warmup: int, total: int, min_ratio: float = 0.0) -> float:
-    """Multiplier of the base learning rate for update ``step`` (0-based): linear warmup from
-    1/warmup to 1 over ``warmup`` updates, then a half cosine to ``min_ratio`` at ``total - 1``."""
-    if step < warmup:
-        return (step + 1) / warmup
-    span = max(total - 1 - warmup, 1)
-    progress = min((step - warmup) / span, 1.0)
-    return min_ratio + (1 - min_ratio) * 0.5 * (1 + math.cos(math.pi * progress))
+    """Warmup then cosine to ``min_ratio`` at update ``total - 1`` (:mod:`avsn.perception.schedules`)."""
+    return warmup_cosine(step, warmup, total, min_ratio)
 
 
 def batch_indices(num_samples: int, batch_size: int, seed: int, step: int) -> np.ndarray:

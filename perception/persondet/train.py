@@ -14,7 +14,6 @@ import argparse
 import dataclasses
 import json
 import logging
-import math
 import sys
 import time
 from pathlib import Path
@@ -25,6 +24,7 @@ from tqdm import tqdm
 
 from avsn.config import from_dict, load_yaml, override, to_dict
 
+from ..schedules import warmup_cosine
 from . import metrics
 from .augment import PhotometricConfig, flip_boxes, photometric
 from .data import load_split, window_keys
@@ -68,11 +68,8 @@ class TrainConfig:
 
 
 def lr_at(step: int, cfg: TrainConfig) -> float:
-    if step < cfg.warmup_steps:
-        return cfg.lr * (step + 1) / cfg.warmup_steps
-    t = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
-    lo = cfg.lr * cfg.final_lr_frac
-    return lo + 0.5 * (cfg.lr - lo) * (1 + math.cos(math.pi * min(1.0, t)))
+    # the cosine reaches final_lr_frac after cfg.steps updates (one past the last one)
+    return cfg.lr * warmup_cosine(step, cfg.warmup_steps, cfg.steps + 1, cfg.final_lr_frac)
 
 
 @dataclasses.dataclass
