@@ -1,15 +1,15 @@
 # Per-channel statistics of the fused image (avsn.perception.fusion); made by the command below.
 mean:
 - -0.096011
-- 0.101303
+- 0.112118
 - -0.028646
 std:
 - 0.414129
-- 0.200943
+- 0.197629
 - 0.77115
 frames: 4500
-command: python -m avsn.perception.stats
-made_utc: '2026-12-13T13:41:59Z'
+command: python -m avsn.perception.stats --heat attention
+made_utc: '2026-12-13T16:46:33Z'
 notes: raw channels (gray [-1,1] with boxes -1, edges [0,1] with borders, depth [-1,1])
   after the bilinear resize to 96 px; fast camera path, sim detector and depth, heat
-  none, random actions
+  attention, random actions
