@@ -40,11 +40,8 @@ def load_attention_predictor(weights: str | None = None):
         ) from e
 
 
-def make_attention_heat(
-    detector: Detector, weights: str | None = None, period_s: float = 0.2, predictor=None
-):
-    """The attention heat source over ``detector``'s center-view boxes (``predictor`` None: load
-    ``weights``)."""
+def make_attention_heat(detector: Detector, weights: str | None = None, period_s: float = 0.2):
+    """The attention heat source over ``detector``'s center-view boxes, with the model of ``weights``."""
     from .attention.heat_source import AttentionHeat
 
-    return AttentionHeat(predictor or load_attention_predictor(weights), detector, period_s=period_s)
+    return AttentionHeat(load_attention_predictor(weights), detector, period_s=period_s)

@@ -3,8 +3,8 @@
 :class:`AttentionHeat` is the one piece of code between a center-view frame and the heatmap the
 fusion reads; the environment's ``heat="attention"`` and the ``attention_inference`` role both
 call it. Each frame is detected (person boxes -> binary mask, paper 3.3.3), turned into a model
-frame and pushed into a :class:`FrameHistory`; the model runs when its period has passed since the
-last run and the history is full, and its 320x320 heatmap is kept, with its 96x96 area-average for
+frame and pushed into a :class:`FrameHistory`; the model runs on an absolute schedule of its
+period once the history is full, and its 320x320 heatmap is kept, with its 96x96 area-average for
 the fused image and the 192-D density.
 """
 

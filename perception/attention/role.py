@@ -41,7 +41,7 @@ class AttentionInferenceRole(Role):
         detector: str = "auto"  # the center view's person masks: auto (sim with a mask, else learned) | any
         detector_params: dict[str, Any] = dataclasses.field(default_factory=dict)
         weights: str | None = None  # attention checkpoint (None: the shipped CPU-preset weights)
-        model_period_s: float = 0.2  # realtime: least time between two model runs
+        model_period_s: float = 0.2  # realtime: the model's period (an absolute schedule)
         frame_period_s: float = 0.1  # lockstep: time between two frames (the sim's control period)
         tolerance_s: float = 0.075  # how far a picked frame may be from its offset's target time
         lut_cache_dir: str | None = None
