@@ -139,7 +139,9 @@ class Categorical:
         return math.log(self.logits.shape[-1])
 
 
-def sample_unimix(logits: torch.Tensor, unimix: float) -> torch.Tensor:
+def sample_unimix(
+    logits: torch.Tensor, unimix: float, generator: torch.Generator | None = None
+) -> torch.Tensor:
     """Integer samples [...] of the unimix categorical, without building log-probabilities.
 
     The same inverse-CDF draw as :meth:`Categorical.sample` (one uniform number per draw), for
@@ -149,7 +151,7 @@ def sample_unimix(logits: torch.Tensor, unimix: float) -> torch.Tensor:
     if unimix:
         probs = (1.0 - unimix) * probs + unimix / logits.shape[-1]
     cdf = probs.cumsum(-1)
-    u = torch.rand(cdf.shape[:-1], device=cdf.device, dtype=cdf.dtype) * cdf[..., -1]
+    u = torch.rand(cdf.shape[:-1], generator=generator, device=cdf.device, dtype=cdf.dtype) * cdf[..., -1]
     return (cdf <= u[..., None]).sum(-1).clamp_(max=cdf.shape[-1] - 1)
 
 

@@ -23,16 +23,18 @@ steps per update.
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from . import losses as L
 from .distributions import Categorical, TwoHot, binary_logp, sample_unimix, symexp_bins
 from .dreamer_config import DreamerConfig
 from .nets import MLP, Linear
 from .optim import LaProp
-from .returns import PercentileNormalizer, kl_free_bits, lambda_return
+from .returns import PercentileNormalizer
 from .rssm import RSSM, Decoder, Encoder
 from .spaces import ObsKey
 
@@ -67,6 +69,16 @@ class Dreamer(nn.Module):
         self.slow_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.retnorm = PercentileNormalizer(cfg.retnorm_rate, cfg.retnorm_limit)
         self.register_buffer("bins", symexp_bins(h.bins), persistent=False)
+        # The world model's training-time functions; compiled with fixed shapes when asked for (the
+        # batch is always B*T), while acting (batch 1 or E) keeps calling the eager modules.
+        self.train_fns = {
+            "encode": self.encoder,
+            "decode": self.decoder.loss,
+            "obs_step": self.rssm.obs_step,
+            "imagine": self._imagine,
+        }
+        if cfg.compile:
+            self.train_fns = {k: torch.compile(f, dynamic=False) for k, f in self.train_fns.items()}
         params = [p for n, p in self.named_parameters() if not n.startswith("slow_critic.")]
         o = cfg.opt
         self.opt = LaProp(params, o.lr, o.agc, o.eps, o.beta1, o.beta2, o.warmup)
@@ -91,13 +103,21 @@ class Dreamer(nn.Module):
         return deter, stoch, torch.zeros(batch, self.num_actions, device=deter.device)
 
     @torch.no_grad()
-    def act(self, obs: dict[str, torch.Tensor], is_first: torch.Tensor, state, greedy: bool = False):
-        """One policy step for a batch [N]: returns (actions [N] int64, new state)."""
+    def act(
+        self,
+        obs: dict[str, torch.Tensor],
+        is_first: torch.Tensor,
+        state,
+        greedy: bool = False,
+        generator=None,
+    ):
+        """One policy step for a batch [N]: returns (actions [N] int64, new state). Samples are drawn
+        from ``generator`` (a ``torch.Generator``; the global RNG when None)."""
         deter, stoch, prev = state
         token = self.encoder(obs)
-        deter, stoch, _ = self.rssm.obs_step(deter, stoch, prev, token, is_first)
+        deter, stoch, _ = self.rssm.obs_step(deter, stoch, prev, token, is_first, generator=generator)
         dist = self.policy_dist(self.feat(deter, stoch))
-        action = dist.mode() if greedy else dist.sample()
+        action = dist.mode() if greedy else dist.sample(generator)
         return action, (deter, stoch, self.onehot(action))
 
     # ---- training ------------------------------------------------------------------------------
@@ -118,31 +138,28 @@ class Dreamer(nn.Module):
         return metrics
 
     def loss(self, batch: dict[str, torch.Tensor], imagine: bool = True):
+        """The total loss and scalar metrics of one batch (arrays [B, T, ...])."""
         cfg = self.cfg
+        fns = self.train_fns
         is_first = batch["is_first"].bool()
         b, t = is_first.shape
-        obs = {k: batch[k] for k in self.spec}
-        flat = {k: v.reshape(b * t, *v.shape[2:]) for k, v in obs.items()}
+        flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in self.spec}
         actions = batch["action"].long()
-        prevact = torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], 1)
-        prevact = self.onehot(prevact)
+        prevact = self.onehot(torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], 1))
         losses: dict[str, torch.Tensor] = {}
         metrics: dict[str, float] = {}
 
         # World model (paper eq. 4, 5)
-        tokens = self.encoder(flat).reshape(b, t, -1)
-        deter, stoch, post_logits = self.rssm.observe(tokens, prevact, is_first)
+        tokens = fns["encode"](flat).reshape(b, t, -1)
+        deter, stoch, post_logits = self.rssm.observe(tokens, prevact, is_first, step=fns["obs_step"])
         prior_logits = self.rssm.prior_logits(deter)
         post, post_sg = self.rssm.dist(post_logits), self.rssm.dist(post_logits.detach())
         prior, prior_sg = self.rssm.dist(prior_logits), self.rssm.dist(prior_logits.detach())
-        fn = cfg.rssm.free_nats
-        losses["dyn"] = kl_free_bits(post_sg.kl(prior).sum(-1), fn)
-        losses["rep"] = kl_free_bits(post.kl(prior_sg).sum(-1), fn)
+        losses["dyn"], losses["rep"] = L.kl_losses(post, prior, post_sg, prior_sg, cfg.rssm.free_nats)
         metrics["dyn_ent"] = float(prior_sg.entropy().sum(-1).mean())
         metrics["rep_ent"] = float(post_sg.entropy().sum(-1).mean())
         feat = self.feat(deter, stoch)  # [B, T, F]
-        recon = self.decoder(deter.reshape(b * t, -1), stoch.reshape(b * t, -1))
-        for k, v in self.decoder.losses(recon, flat).items():
+        for k, v in fns["decode"](deter.reshape(b * t, -1), stoch.reshape(b * t, -1), flat).items():
             losses[f"rec/{k}"] = v.reshape(b, t)
         losses["rew"] = self.value(self.reward, feat).loss(batch["reward"].float())
         con = 1.0 - batch["is_terminal"].float()
@@ -156,23 +173,27 @@ class Dreamer(nn.Module):
             losses.update({name: v.mean(1).reshape(b, k) for name, v in img_losses.items()})
             metrics.update(img_metrics)
             if cfg.repval_loss:
-                tail = {name: batch[name][:, -k:] for name in ("is_last", "is_terminal", "reward")}
-                boot = img_ret[:, 0].reshape(b, k)
-                losses["repval"] = self._replay_value_loss(tail, feat[:, -k:], boot)
+                f = feat[:, -k:]
+                with torch.no_grad():
+                    slowval = self.value(self.slow_critic, f).pred()
+                losses["repval"] = L.repl_loss(
+                    self.value(self.critic, f),
+                    slowval,
+                    *(batch[name][:, -k:] for name in ("is_last", "is_terminal", "reward")),
+                    img_ret[:, 0].reshape(b, k),
+                    cfg.horizon,
+                    cfg.lam,
+                    cfg.slowreg,
+                )
 
-        scales = {"dyn": cfg.loss_scales.dyn, "rep": cfg.loss_scales.rep, "rew": cfg.loss_scales.rew}
-        scales.update(con=cfg.loss_scales.con, policy=cfg.loss_scales.policy, value=cfg.loss_scales.value)
-        scales["repval"] = cfg.loss_scales.repval
-        total = 0.0
-        for k, v in losses.items():
-            scale = cfg.loss_scales.rec if k.startswith("rec/") else scales[k]
-            mean = v.mean()
-            total = total + scale * mean
-            metrics[f"loss/{k}"] = float(mean.detach())
+        total = L.weighted_total(losses, dataclasses.asdict(cfg.loss_scales))
+        metrics.update({f"loss/{k}": float(v.detach().mean()) for k, v in losses.items()})
         return total, metrics
 
     def _imagine(self, deter: torch.Tensor, stoch: torch.Tensor):
-        """Roll the prior ``imag_length`` steps from each start; returns feats and actions [N, H+1]."""
+        """Roll the prior ``imag_length`` steps from each start [N] without gradients: features
+        [N, H+1, F], actions [N, H+1], and the world model's reward, continue and slow-critic
+        predictions [N, H+1]."""
         unimix = self.cfg.heads.policy_unimix
         feats, acts = [self.feat(deter, stoch)], []
         for _ in range(self.cfg.imag_length):
@@ -181,7 +202,11 @@ class Dreamer(nn.Module):
             deter, stoch, _ = self.rssm.img_step(deter, stoch, self.onehot(action))
             feats.append(self.feat(deter, stoch))
         acts.append(sample_unimix(self.actor(feats[-1]), unimix))
-        return torch.stack(feats, 1), torch.stack(acts, 1)
+        feat, act = torch.stack(feats, 1), torch.stack(acts, 1)
+        rew = self.value(self.reward, feat).pred()
+        con = torch.sigmoid(self.cont(feat).squeeze(-1))
+        slowval = self.value(self.slow_critic, feat).pred()
+        return feat, act, rew, con, slowval
 
     def _imagination_loss(self, deter: torch.Tensor, stoch: torch.Tensor):
         """Reference ``imag_loss`` (slowtar False, contdisc True, valnorm/advnorm none)."""
@@ -189,33 +214,18 @@ class Dreamer(nn.Module):
         with torch.no_grad():  # imagined trajectories are constants for the actor-critic losses
             start_deter = deter.reshape(-1, deter.shape[-1]).detach()
             start_stoch = stoch.reshape(-1, *stoch.shape[2:]).detach()
-            imgfeat, imgact = self._imagine(start_deter, start_stoch)
-            rew = self.value(self.reward, imgfeat).pred()
-            con = torch.sigmoid(self.cont(imgfeat).squeeze(-1))
-            slowval = self.value(self.slow_critic, imgfeat).pred()
+            imgfeat, imgact, rew, con, slowval = self.train_fns["imagine"](start_deter, start_stoch)
         policy = self.policy_dist(imgfeat)
         value = self.value(self.critic, imgfeat)
-        val = value.pred()
-        tarval = val.detach()
-        disc = 1.0 if cfg.contdisc else 1.0 - 1.0 / cfg.horizon
-        weight = torch.cumprod(disc * con, 1) / disc
-        last = torch.zeros_like(con)
-        ret = lambda_return(last, 1.0 - con, rew, tarval, tarval, disc, cfg.lam)  # [N, H]
-        _, rscale = self.retnorm(ret, update=True)
-        adv = (ret - tarval[:, :-1]) / rscale
-        logpi = policy.log_prob(imgact)[:, :-1]
-        ent = policy.entropy()[:, :-1]
-        w = weight[:, :-1].detach()
-        losses = {"policy": w * -(logpi * adv.detach() + cfg.actent * ent)}
-        tar_padded = torch.cat([ret, torch.zeros_like(ret[:, -1:])], 1)
-        vloss = value.loss(tar_padded) + cfg.slowreg * value.loss(slowval)
-        losses["value"] = w * vloss[:, :-1]
-        ent, val = ent.detach(), val.detach()
+        ret, weight = L.imag_returns(rew, con, value.pred().detach(), cfg.contdisc, cfg.horizon, cfg.lam)
+        _, retscale = self.retnorm(ret, update=True)
+        out = L.imag_loss(policy, value, imgact, ret, weight, slowval, retscale, cfg.actent, cfg.slowreg)
+        adv, ent = out.pop("_adv"), out.pop("_ent")
         metrics = {
             "ent": float(ent.mean()),
             "rand": float(ent.mean() / policy.max_entropy()),
             "ret": float(ret.mean()),
-            "val": float(val.mean()),
+            "val": float(value.pred().detach().mean()),
             "adv": float(adv.mean()),
             "adv_mag": float(adv.abs().mean()),
             "img_rew": float(rew.mean()),
@@ -223,18 +233,4 @@ class Dreamer(nn.Module):
             "retnorm_lo": float(self.retnorm.lo),
             "retnorm_hi": float(self.retnorm.hi),
         }
-        return losses, metrics, ret.detach()
-
-    def _replay_value_loss(self, batch, feat: torch.Tensor, boot: torch.Tensor) -> torch.Tensor:
-        """Reference ``repl_loss``: critic on replayed posterior states (gradients reach the world model)."""
-        cfg = self.cfg
-        last, term = batch["is_last"].float(), batch["is_terminal"].float()
-        rew = batch["reward"].float()
-        value = self.value(self.critic, feat)
-        with torch.no_grad():
-            slowval = self.value(self.slow_critic, feat).pred()
-        tarval = value.pred().detach()
-        ret = lambda_return(last, term, rew, tarval, boot, 1.0 - 1.0 / cfg.horizon, cfg.lam)
-        ret_padded = torch.cat([ret, torch.zeros_like(ret[:, -1:])], 1)
-        loss = value.loss(ret_padded) + cfg.slowreg * value.loss(slowval)
-        return (1.0 - last[:, :-1]) * loss[:, :-1]
+        return out, metrics, ret.detach()

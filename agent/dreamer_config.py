@@ -41,8 +41,10 @@ class EncoderConfig:
     mults: tuple[int, ...] = (2, 3, 4, 4)
     layers: int = 3
     units: int = 1024
-    kernel: int = 5
+    kernel: int = 5  # the "pool" design's kernel; "stride" always uses 4x4 stride 2
     symlog: bool = True
+    cnn: str = "pool"  # "pool" (reference 2024) or "stride" (DreamerV3 2023 paper); agent/cnn.py
+    channels_last: bool = False  # NHWC feature maps (faster CPU convolutions)
 
 
 @dataclass
@@ -53,6 +55,8 @@ class DecoderConfig:
     units: int = 1024
     kernel: int = 5
     bspace: int = 8
+    cnn: str = "pool"
+    channels_last: bool = False
 
 
 @dataclass
@@ -116,6 +120,8 @@ class DreamerConfig:
     retnorm_rate: float = 0.01
     retnorm_limit: float = 1.0
     repval_loss: bool = True
+    # torch.compile the world model's training functions (encoder, decoder + losses, posterior step)
+    compile: bool = False
 
 
 def presets() -> dict[str, dict]:

@@ -1,9 +1,10 @@
 """The DreamerV3 agent behind the :class:`~avsn.agent.policy.Policy` interface.
 
-Loads a training checkpoint (``checkpoint.pt`` of ``avsn-train agent``), keeps the RSSM state and the
-previous action inside, and turns one observation dict (the keys the agent was trained on, unbatched)
-into a :class:`Command`. With the 180-way AVSN action space the index is decoded through
-:mod:`action_codec`; with any other discrete space (e.g. CartPole) the command carries only the index.
+Loads a weights-only policy file (``policy.pt`` of a training run, see :mod:`.weights`), keeps the
+RSSM state and the previous action inside, and turns one observation dict (the keys the agent was
+trained on, unbatched) into a :class:`Command`. With the 180-way AVSN action space the index is
+decoded through :mod:`action_codec`; with any other discrete space (e.g. CartPole) the command
+carries only the index.
 """
 
 from __future__ import annotations
@@ -15,13 +16,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from avsn.config import from_dict
-
 from . import action_codec as codec
 from .dreamer import Dreamer
-from .dreamer_config import DreamerConfig
 from .policy import Command, Policy
-from .spaces import ObsKey
+from .weights import load_policy_file
 
 
 class DreamerPolicy(Policy):
@@ -33,18 +31,14 @@ class DreamerPolicy(Policy):
         model: Dreamer | None = None,
         greedy: bool = False,
         seed: int | None = None,
-        threads: int | None = None,
     ):
         super().__init__()
-        if threads:
-            torch.set_num_threads(threads)
         if model is None:
             if checkpoint is None:
                 raise ValueError("DreamerPolicy needs checkpoint=PATH (or a model)")
-            ckpt = torch.load(checkpoint, map_location="cpu", weights_only=False)
-            spec = {k: ObsKey(v["kind"], tuple(v["shape"]), v["classes"]) for k, v in ckpt["spec"].items()}
-            model = Dreamer(spec, ckpt["num_actions"], from_dict(DreamerConfig, ckpt["dreamer_config"]))
-            model.load_state_dict(ckpt["model"])
+            model, self.meta = load_policy_file(checkpoint)
+        else:
+            self.meta = {}
         self.model = model.eval()
         self.inputs = tuple(self.model.spec)
         self.greedy = greedy
@@ -80,12 +74,9 @@ class DreamerPolicy(Policy):
             self.reset()
         obs = self._batch(inputs)
         is_first = torch.tensor([self.first])
-        if self.generator is not None:
-            with torch.random.fork_rng():
-                torch.manual_seed(int(torch.randint(0, 2**31 - 1, (), generator=self.generator)))
-                action, self.state = self.model.act(obs, is_first, self.state, greedy=self.greedy)
-        else:
-            action, self.state = self.model.act(obs, is_first, self.state, greedy=self.greedy)
+        action, self.state = self.model.act(
+            obs, is_first, self.state, greedy=self.greedy, generator=self.generator
+        )
         self.first = False
         index = int(action[0])
         if self.model.num_actions == codec.NUM_ACTIONS:

@@ -1,18 +1,20 @@
-"""Evaluate a trained agent through the :class:`Policy` interface (``avsn-train agent --eval CKPT``).
+"""Evaluate a trained agent through the :class:`Policy` interface (``avsn-train agent --eval POLICY``).
 
-Runs ``episodes`` fresh episodes of a gymnasium task with ``load_policy("dreamer", checkpoint=...)``
+Runs ``episodes`` fresh episodes of a gymnasium task with ``load_policy("dreamer", checkpoint=POLICY)``
 (one environment, batch 1, the same path the ``rl`` role and the evaluation runner use) and returns
 their returns. Sampling (the training behaviour) or greedy (``mode``) actions.
 """
 
 from __future__ import annotations
 
+import importlib
+
 import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
 from .policy import load_policy
-from .trainer import as_dict_obs, register_envs
+from .trainer import as_dict_obs
 
 
 def evaluate(
@@ -22,10 +24,12 @@ def evaluate(
     seed: int = 10_000,
     greedy: bool = False,
     progress: bool = True,
+    env_modules: tuple[str, ...] | list[str] = ("avsn.agent.gridworld",),
 ) -> list[float]:
-    register_envs()
+    for name in env_modules:  # they register env_id
+        importlib.import_module(name)
     env = gym.make(env_id)
-    policy = load_policy("dreamer", checkpoint=checkpoint, greedy=greedy, threads=1)
+    policy = load_policy("dreamer", checkpoint=checkpoint, greedy=greedy)
     returns = []
     for ep in tqdm(range(episodes), desc="eval", disable=not progress):
         obs, _ = env.reset(seed=seed + ep)

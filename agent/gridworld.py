@@ -105,3 +105,6 @@ def register() -> None:
         gym.register(
             DENSE_ENV_ID_V1, entry_point=PixelGoalGrid, kwargs={"progress_reward": 0.1, "success_color": True}
         )
+
+
+register()  # importing this module makes its ids known (the trainer's env_modules imports it)

@@ -89,19 +89,6 @@ class RMSNorm(nn.Module):
         return x * torch.rsqrt(x.square().mean(-1, keepdim=True) + self.eps) * self.scale
 
 
-class ChannelRMSNorm(nn.Module):
-    """:class:`RMSNorm` over the channels of an NCHW tensor (the reference: NHWC's last axis)."""
-
-    def __init__(self, channels: int, eps: float = 1e-4):
-        super().__init__()
-        self.scale = nn.Parameter(torch.ones(channels))
-        self.eps = eps
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = x * torch.rsqrt(x.square().mean(1, keepdim=True) + self.eps)
-        return x * self.scale[:, None, None]
-
-
 class DenseNormAct(nn.Sequential):
     """Linear -> RMSNorm -> SiLU, the unit layer of every MLP in DreamerV3."""
 
@@ -118,13 +105,3 @@ class MLP(nn.Sequential):
             mods.append(DenseNormAct(in_features if i == 0 else units, units))
         super().__init__(*mods)
         self.out_features = units if layers else in_features
-
-
-class Conv2d(nn.Conv2d):
-    """'same'-padded convolution with the reference's fan-in truncated-normal init and zero bias."""
-
-    def __init__(self, cin: int, cout: int, kernel: int, outscale: float = 1.0):
-        super().__init__(cin, cout, kernel, padding=kernel // 2)
-        trunc_normal_fan_in_(self.weight, cin * kernel * kernel, outscale)
-        with torch.no_grad():
-            self.bias.zero_()

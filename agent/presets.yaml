@@ -35,3 +35,12 @@ tiny:
   batch_size: 4
   batch_length: 8
   imag_length: 5
+# The AVSN agent (docs/agent.md, "The AVSN training preset"): the size1m model with the 2023
+# paper's strided CNN in channels_last memory and the world model's training functions compiled:
+# the reference CNN at full 96 x 96 resolution costs ~10x more on a CPU for the same stages.
+avsn:
+  rssm: {deter: 512, hidden: 64, classes: 4}
+  enc: {depth: 4, units: 64, cnn: stride, channels_last: true}
+  dec: {depth: 4, units: 64, cnn: stride, channels_last: true}
+  heads: {units: 64}
+  compile: true

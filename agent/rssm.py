@@ -8,11 +8,12 @@ paper's section 2 ("World model learning"):
 - stochastic state z (``stoch`` categoricals of ``classes`` classes) with 1% unimix and
   straight-through one-hot samples; posterior q(z | h, tokens), prior p(z | h);
 - encoder: symlog'd vectors and one-hot discrete keys into an MLP, images (uint8, /255 - 0.5) into a
-  CNN of stride-1 5x5 convolutions each followed by 2x2 max pooling;
+  CNN (:mod:`.cnn`: the reference's stride-1 convolutions + 2x2 max pooling, or the 2023 paper's
+  strided ones);
 - decoder: MLP heads for vectors (symlog MSE) and discrete keys (categorical), and an image decoder
   that builds the lowest-resolution feature map from ``deter`` through a block-linear layer
-  (``bspace`` groups) plus a projection of ``stoch``, then upsamples (nearest x2 + 5x5 conv) to a
-  sigmoid image with an MSE loss summed over pixels.
+  (``bspace`` groups) plus a projection of ``stoch``, then upsamples to a sigmoid image with an MSE
+  loss summed over pixels.
 
 Tensors: images [N, H, W, C] uint8 at the interface, NCHW inside; latents deter [N, D],
 stoch [N, S, K].
@@ -20,15 +21,14 @@ stoch [N, S, K].
 
 from __future__ import annotations
 
-import math
-
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .cnn import ConvDecoder, ConvEncoder
 from .distributions import Categorical, sample_unimix
 from .dreamer_config import DecoderConfig, EncoderConfig, RSSMConfig
-from .nets import MLP, BlockLinear, ChannelRMSNorm, Conv2d, DenseNormAct, Linear, RMSNorm, symlog
+from .nets import MLP, BlockLinear, DenseNormAct, Linear, RMSNorm, symlog
 from .spaces import ObsKey
 
 
@@ -56,18 +56,8 @@ class Encoder(nn.Module):
         if self.img_keys:
             h, w = spec[self.img_keys[0]].shape[:2]
             cin = sum(spec[k].shape[2] for k in self.img_keys)
-            layers = []
-            for mult in cfg.mults:
-                cout = cfg.depth * mult
-                layers += [Conv2d(cin, cout, cfg.kernel), nn.MaxPool2d(2), ChannelRMSNorm(cout), nn.SiLU()]
-                cin = cout
-                h, w = h // 2, w // 2
-            if not (h >= 1 and w >= 1):
-                raise ValueError(
-                    f"encoder: image {spec[self.img_keys[0]].shape} too small for {len(cfg.mults)} stages"
-                )
-            self.cnn = nn.Sequential(*layers)
-            self.out_features += cin * h * w
+            self.cnn = ConvEncoder(h, w, cin, cfg)
+            self.out_features += self.cnn.out_features
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         outs = []
@@ -82,65 +72,13 @@ class Encoder(nn.Module):
                     parts.append(symlog(x) if self.cfg.symlog else x)
             outs.append(self.mlp(torch.cat(parts, -1)))
         if self.img_keys:
-            x = torch.cat([obs[k] for k in self.img_keys], -1)  # [N, H, W, C] uint8
-            x = x.permute(0, 3, 1, 2).float() / 255.0 - 0.5
-            outs.append(self.cnn(x).flatten(1))
-        return torch.cat(outs, -1)
-
-
-class ImageDecoder(nn.Module):
-    """feat -> image logits-through-sigmoid [N, H, W, C] in [0, 1] (reference ``Decoder`` with bspace)."""
-
-    def __init__(
-        self, deter: int, stoch_flat: int, height: int, width: int, channels: int, cfg: DecoderConfig
-    ):
-        super().__init__()
-        depths = [cfg.depth * m for m in cfg.mults]
-        factor = 2 ** len(depths)
-        self.minres = (height // factor, width // factor)
-        if self.minres[0] < 1 or self.minres[1] < 1 or height % factor or width % factor:
-            raise ValueError(f"decoder: image {height}x{width} must be divisible by {factor}")
-        self.c0 = depths[-1]
-        units = math.prod(self.minres) * self.c0
-        self.bspace = cfg.bspace
-        if cfg.bspace and (self.c0 % cfg.bspace or deter % cfg.bspace):
-            raise ValueError(
-                f"decoder: dec.bspace={cfg.bspace} must divide the last depth {self.c0} and deter={deter}"
+            x = (
+                torch.cat([obs[k] for k in self.img_keys], -1)
+                if len(self.img_keys) > 1
+                else obs[self.img_keys[0]]
             )
-        if cfg.bspace:
-            self.sp0 = BlockLinear(deter, units, cfg.bspace)
-            self.sp1 = DenseNormAct(stoch_flat, 2 * cfg.units)
-            self.sp2 = Linear(2 * cfg.units, units)
-        else:
-            self.space = Linear(deter + stoch_flat, units)
-        self.spnorm = ChannelRMSNorm(self.c0)
-        layers = []
-        cin = self.c0
-        for depth in reversed(depths[:-1]):
-            layers += [
-                nn.Upsample(scale_factor=2),
-                Conv2d(cin, depth, cfg.kernel),
-                ChannelRMSNorm(depth),
-                nn.SiLU(),
-            ]
-            cin = depth
-        layers += [nn.Upsample(scale_factor=2), Conv2d(cin, channels, cfg.kernel)]
-        self.convs = nn.Sequential(*layers)
-
-    def forward(self, deter: torch.Tensor, stoch_flat: torch.Tensor) -> torch.Tensor:
-        n = deter.shape[0]
-        h, w = self.minres
-        if self.bspace:
-            g = self.bspace
-            x0 = self.sp0(deter).reshape(n, g, h, w, self.c0 // g)
-            x0 = x0.permute(0, 2, 3, 1, 4).reshape(n, h, w, self.c0)  # '(g h w c) -> h w (g c)'
-            x1 = self.sp2(self.sp1(stoch_flat)).reshape(n, h, w, self.c0)
-            x = (x0 + x1).permute(0, 3, 1, 2)
-        else:
-            x = self.space(torch.cat([stoch_flat, deter], -1)).reshape(n, h, w, self.c0).permute(0, 3, 1, 2)
-        x = F.silu(self.spnorm(x))
-        x = torch.sigmoid(self.convs(x))
-        return x.permute(0, 2, 3, 1)
+            outs.append(self.cnn(x))  # [N, H, W, C] uint8 -> [N, F]
+        return torch.cat(outs, -1)
 
 
 class Decoder(nn.Module):
@@ -159,7 +97,7 @@ class Decoder(nn.Module):
         if self.img_keys:
             h, w = spec[self.img_keys[0]].shape[:2]
             channels = sum(spec[k].shape[2] for k in self.img_keys)
-            self.image = ImageDecoder(deter, stoch_flat, h, w, channels, cfg)
+            self.image = ConvDecoder(deter, stoch_flat, h, w, channels, cfg)
 
     def forward(self, deter: torch.Tensor, stoch_flat: torch.Tensor) -> dict[str, torch.Tensor]:
         """Predictions: vectors in symlog space, discrete keys as logits, images in [0, 1]."""
@@ -178,12 +116,23 @@ class Decoder(nn.Module):
         for k, p in pred.items():
             key, target = self.spec[k], obs[k]
             if key.kind == "image":
-                losses[k] = (p - target.float() / 255.0).square().flatten(1).sum(-1)
+                losses[k] = image_loss(p, target)
             elif key.kind == "discrete":
                 losses[k] = F.cross_entropy(p, target.long(), reduction="none")
             else:
                 losses[k] = (p - symlog(target.float().reshape(p.shape))).square().sum(-1)
         return losses
+
+    def loss(
+        self, deter: torch.Tensor, stoch_flat: torch.Tensor, obs: dict[str, torch.Tensor]
+    ) -> dict[str, torch.Tensor]:
+        """Reconstruction loss per key [N] straight from the latents (one function to compile)."""
+        return self.losses(self(deter, stoch_flat), obs)
+
+
+def image_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Squared error summed over pixels [N], prediction in [0, 1] against a uint8 target."""
+    return (pred - target.float() / 255.0).square().flatten(1).sum(-1)
 
 
 class RSSM(nn.Module):
@@ -223,10 +172,10 @@ class RSSM(nn.Module):
     def dist(self, logits: torch.Tensor) -> Categorical:
         return Categorical(logits, self.cfg.unimix)
 
-    def sample(self, logits: torch.Tensor) -> torch.Tensor:
+    def sample(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """Straight-through one-hot sample [N, S, K] of the unimix categoricals."""
         if not torch.is_grad_enabled():  # imagination and acting: no straight-through needed
-            index = sample_unimix(logits, self.cfg.unimix)
+            index = sample_unimix(logits, self.cfg.unimix, generator)
             return F.one_hot(index, logits.shape[-1]).to(logits.dtype)
         dist = self.dist(logits)
         return dist.onehot_straight_through(dist.sample())
@@ -253,7 +202,7 @@ class RSSM(nn.Module):
             *deter.shape[:-1], self.cfg.stoch, self.cfg.classes
         )
 
-    def obs_step(self, deter, stoch, prev_action, token, is_first):
+    def obs_step(self, deter, stoch, prev_action, token, is_first, generator=None):
         """One posterior step. ``is_first`` [N] bool resets state and previous action to zero."""
         keep = (~is_first).float()[:, None]
         deter, prev_action = deter * keep, prev_action * keep
@@ -261,20 +210,23 @@ class RSSM(nn.Module):
         deter = self.core(deter, stoch, prev_action)
         logits = self.obslogit(self.obs_mlp(torch.cat([deter, token], -1)))
         logits = logits.reshape(-1, self.cfg.stoch, self.cfg.classes)
-        return deter, self.sample(logits), logits
+        return deter, self.sample(logits, generator), logits
 
     def img_step(self, deter, stoch, action):
         deter = self.core(deter, stoch, action)
         logits = self.prior_logits(deter)
         return deter, self.sample(logits), logits
 
-    def observe(self, tokens, actions, is_first, state=None):
-        """Posterior rollout over [B, T]; ``actions`` [B, T, A] are the actions *before* each step."""
+    def observe(self, tokens, actions, is_first, state=None, step=None):
+        """Posterior rollout over [B, T]; ``actions`` [B, T, A] are the actions *before* each step.
+
+        ``step`` replaces :meth:`obs_step` (a compiled version of it, for training)."""
         b, t = is_first.shape
         deter, stoch = self.initial(b) if state is None else state
+        step = step or self.obs_step
         deters, stochs, logits = [], [], []
         for i in range(t):
-            deter, stoch, logit = self.obs_step(deter, stoch, actions[:, i], tokens[:, i], is_first[:, i])
+            deter, stoch, logit = step(deter, stoch, actions[:, i], tokens[:, i], is_first[:, i])
             deters.append(deter)
             stochs.append(stoch)
             logits.append(logit)

@@ -4,7 +4,7 @@
     avsn-train agent --env CartPole-v1 --policy random --steps 20000 --logdir runs/cartpole_random
     avsn-train agent --plot runs/cartpole runs/cartpole_random --out docs/agent/cartpole.png
     avsn-train agent --bench
-    avsn-train agent --eval runs/cartpole/checkpoint.pt --env CartPole-v1 --episodes 20
+    avsn-train agent --eval runs/cartpole/policy.pt --env CartPole-v1 --episodes 20
 
 Rerunning a training command with the same ``--logdir`` resumes from its checkpoint. DreamerV3
 settings: ``--preset`` (size1m, size12m, ...) and ``--set key=value`` (e.g. ``--set opt.lr=1e-4``).
@@ -17,6 +17,9 @@ import json
 import logging
 import sys
 
+import torch
+
+from avsn.checkpoint import seed_everything
 from avsn.config import ConfigError, to_dict
 
 from .trainer import TrainConfig, Trainer
@@ -26,10 +29,34 @@ log = logging.getLogger("avsn.agent")
 
 def build_parser() -> argparse.ArgumentParser:
     d = TrainConfig()
-    p = argparse.ArgumentParser(prog="avsn-train agent", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="avsn-train agent",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--env", default=d.env, help="gymnasium id (or avsn-agent/PixelGoalGrid[Dense]-v1)")
     p.add_argument("--steps", type=int, default=d.steps, help="total environment steps")
     p.add_argument("--envs", type=int, default=d.envs, help="parallel environments (gymnasium.vector)")
+    p.add_argument(
+        "--vector",
+        choices=["sync", "async"],
+        default=d.vector,
+        help="async: environments step in worker processes while the learner updates",
+    )
+    p.add_argument(
+        "--worker-threads", type=int, default=d.worker_threads, help="torch threads per env worker"
+    )
+    p.add_argument(
+        "--env-module",
+        dest="env_modules",
+        action="append",
+        default=None,
+        metavar="MODULE",
+        help="module that registers --env (repeatable; avsn-train adds the AVSN environments)",
+    )
+    p.add_argument(
+        "--device", choices=["auto", "cpu", "cuda"], default=d.device, help="auto: CUDA when present"
+    )
     p.add_argument("--train-ratio", type=float, default=d.train_ratio, help="replayed steps per env step")
     p.add_argument("--preset", default=d.preset, help="DreamerV3 size preset (presets.yaml)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
@@ -40,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-every", type=int, default=d.log_every)
     p.add_argument("--save-every", type=float, default=d.save_every_s, help="seconds between checkpoints")
     p.add_argument("--policy", choices=["dreamer", "random"], default=d.policy)
-    p.add_argument("--threads", type=int, default=d.threads, help="torch intra-op threads")
+    p.add_argument("--threads", type=int, default=d.threads, help="the learner's torch intra-op threads")
     p.add_argument("--tensorboard", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--bench", action="store_true", help="run the speed benchmark (avsn.agent.bench) instead")
@@ -48,7 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="learning_curve.png", help="figure path for --plot")
     p.add_argument("--threshold", type=float, default=None, help="success threshold line for --plot")
     p.add_argument("--title", default=None)
-    p.add_argument("--eval", metavar="CHECKPOINT", help="evaluate this checkpoint on --env instead")
+    p.add_argument(
+        "--eval", metavar="POLICY", help="evaluate this policy file (a run's policy.pt) on --env instead"
+    )
     p.add_argument("--episodes", type=int, default=20, help="episodes for --eval")
     p.add_argument("--greedy", action="store_true", help="--eval with the most probable action")
     return p
@@ -67,23 +96,31 @@ def main(argv: list[str] | None = None) -> int:
         plot_runs(args.plot, args.out, threshold=args.threshold, title=args.title)
         print(args.out)
         return 0
+    env_modules = [*TrainConfig().env_modules, *(args.env_modules or [])]
     if args.eval:
-        import torch
-
         from .evaluate import evaluate, summary
+        from .weights import load_policy_file
 
-        counters = torch.load(args.eval, map_location="cpu", weights_only=False)["counters"]
+        _, meta = load_policy_file(args.eval)
         returns = evaluate(
-            args.eval, args.env, args.episodes, greedy=args.greedy, progress=not args.no_progress
+            args.eval,
+            args.env,
+            args.episodes,
+            greedy=args.greedy,
+            progress=not args.no_progress,
+            env_modules=env_modules,
         )
-        rec = {"checkpoint": args.eval, "env": args.env, "greedy": args.greedy, **summary(returns)}
-        rec.update(env_steps=counters["env_steps"], grad_steps=counters["grad_steps"])
+        rec = {"policy": args.eval, "env": args.env, "greedy": args.greedy, **summary(returns), **meta}
         print(json.dumps(rec))
         return 0
     tcfg = TrainConfig(
         env=args.env,
         steps=args.steps,
         envs=args.envs,
+        vector=args.vector,
+        worker_threads=args.worker_threads,
+        env_modules=env_modules,
+        device=args.device,
         train_ratio=args.train_ratio,
         preset=args.preset,
         overrides=args.overrides,
@@ -98,9 +135,11 @@ def main(argv: list[str] | None = None) -> int:
         tensorboard=args.tensorboard,
         progress=not args.no_progress,
     )
+    seed_everything(tcfg.seed)  # the entry point owns global state
+    torch.set_num_threads(tcfg.threads)
     try:
         trainer = Trainer(tcfg)
-    except ConfigError as e:
+    except (ConfigError, ValueError) as e:
         print(f"avsn-train agent: {e}", file=sys.stderr)
         return 2
     log.info(
@@ -112,7 +151,10 @@ def main(argv: list[str] | None = None) -> int:
     log.info("train config %s", json.dumps(to_dict(tcfg)))
     params = sum(p.numel() for n, p in trainer.agent.named_parameters() if not n.startswith("slow_critic."))
     log.info("DreamerV3 preset %s: %d trainable parameters", tcfg.preset, params)
-    summary = trainer.run()
+    try:
+        summary = trainer.run()
+    finally:
+        trainer.close()
     log.info("done: %s", json.dumps(summary))
     return 0
 

@@ -1,4 +1,4 @@
-"""The DreamerV3 training loop: collect from ``gymnasium.vector`` environments, replay, train, log, save.
+"""The DreamerV3 training loop: collect from vector environments, replay, train, log, save.
 
 Follows the reference's ``embodied/run/train.py``:
 
@@ -6,54 +6,68 @@ Follows the reference's ``embodied/run/train.py``:
 - ``train_ratio`` = replayed steps per environment step: the number of updates due after ``n`` env
   steps is kept by :class:`Ratio` (the reference's ``when.Ratio``) at ``train_ratio / (B * T)`` updates
   per env step;
-- episodes' scores and lengths, train losses, FPS and gradient steps per second go to
-  ``metrics.jsonl`` (and TensorBoard when ``tensorboard`` is installed and asked for);
-- a checkpoint (``checkpoint.pt`` with model, optimizer, RNG states, counters, loop state and the
-  pickled environments when they can be pickled; ``replay.npz`` beside it) is written every
-  ``save_every_s`` seconds and at the end; a run restarted with the same ``--logdir`` resumes from it
-  exactly (with picklable environments the continuation is bit-for-bit the uninterrupted run).
-
-Environments run with gymnasium's NEXT_STEP autoreset: the step after ``terminated``/``truncated``
-returns the first observation of the next episode (its action is ignored), which is exactly the
-reference's ``is_last`` -> ``is_first`` sequence.
+- one iteration: act on the current observations, store the step, send the actions to the
+  environments, run the updates that are due *while the environments step* (in worker processes
+  with ``vector="async"``), then receive the next observations. A synchronous vector env steps at
+  the receive, so both kinds give the same run;
+- per-episode summaries (:mod:`.episode_stats`), train losses, both rates go to ``metrics.jsonl``
+  (and TensorBoard when installed and asked for); the progress bar refreshes every few seconds;
+- a checkpoint is written every ``save_every_s`` seconds, at the end, and on SIGINT/SIGTERM (then the
+  run exits 0 saying where it is): ``checkpoint.pt`` (model, optimizer, RNG states, counters, loop
+  state, the pickled environments when they can be pickled) with ``replay.npz`` beside it, and the
+  weights-only ``policy.pt``. A run restarted with the same ``logdir`` resumes from it exactly (with
+  picklable environments the continuation is bit-for-bit the uninterrupted run; otherwise the
+  episodes in flight restart).
 """
 
 from __future__ import annotations
 
-import functools
+import contextlib
 import json
 import logging
-import os
 import pickle
-import random
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch
 
+from avsn.checkpoint import load_resume, restore_rng, rng_state, save_atomic, stamp
 from avsn.config import from_dict, to_dict
 
-from . import gridworld
+from .collect import SplitStep, env_slice, make_vector_env
 from .dreamer import Dreamer
 from .dreamer_config import DreamerConfig, make_config
+from .episode_stats import EpisodeStats
+from .progress import RateMeter, StopRequest, progress_text
 from .replay import Replay
 from .spaces import action_size, obs_spec
+from .weights import export_policy
 
 log = logging.getLogger("avsn.agent")
 
 CHECKPOINT = "checkpoint.pt"
+POLICY = "policy.pt"
 REPLAY = "replay.npz"
 METRICS = "metrics.jsonl"
+EPISODES = "episodes.jsonl"
+TRAIN_FORMAT = "avsn-dreamer-train"
+TRAIN_VERSION = 2
 
 
 @dataclass
 class TrainConfig:
     env: str = "CartPole-v1"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)  # gym.make(env, **env_kwargs)
+    # modules that register the env ids (imported here and in every worker process)
+    env_modules: list[str] = field(default_factory=lambda: ["avsn.agent.gridworld"])
     steps: int = 100_000
     envs: int = 4
+    vector: str = "sync"  # "async": environments step in worker processes while the learner updates
+    worker_threads: int = 1  # torch threads in each environment worker
     train_ratio: float = 512.0
     preset: str = "size1m"
     overrides: list[str] = field(default_factory=list)
@@ -64,9 +78,21 @@ class TrainConfig:
     log_every: int = 1000  # env steps between metric lines
     save_every_s: float = 300.0
     policy: str = "dreamer"  # or "random": collect only, the baseline curve
-    threads: int = 1
+    threads: int = 1  # the learner's torch threads (set by the entry point)
+    device: str = "auto"  # auto: CUDA when present
     tensorboard: bool = False
     progress: bool = True
+
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` -> CUDA when present, else CPU; ``cuda`` without a GPU is refused by name."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name not in ("cpu", "cuda"):
+        raise ValueError(f"device={name!r}: expected auto, cpu or cuda")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device='cuda': no CUDA device is available (torch.cuda.is_available() is False)")
+    return torch.device(name)
 
 
 class Ratio:
@@ -87,90 +113,108 @@ class Ratio:
         return repeats
 
 
-def register_envs() -> None:
-    """Make every id the agent may be given known to gymnasium: the pixel grids and avsn/*-v0."""
-    import avsn.sim  # noqa: F401  (registers avsn/Inspection-v0, avsn/Island-v0, avsn/Construction-v0)
-
-    gridworld.register()
-
-
-def make_vector_env(env_id: str, num_envs: int) -> gym.vector.VectorEnv:
-    register_envs()
-    fns = [functools.partial(gym.make, env_id) for _ in range(num_envs)]  # picklable, unlike lambdas
-    return gym.vector.SyncVectorEnv(fns, autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP)
-
-
 def as_dict_obs(obs) -> dict[str, np.ndarray]:
     return dict(obs) if isinstance(obs, dict) else {"obs": obs}
 
 
-def to_torch(batch: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
-    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in batch.items()}
+def to_torch(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in batch.items()}
 
 
 class Trainer:
+    """One training run in ``tcfg.logdir``. Global RNG seeding and the learner's thread count are the
+    entry point's job (:func:`avsn.checkpoint.seed_everything`, ``torch.set_num_threads``)."""
+
     def __init__(self, tcfg: TrainConfig, dcfg: DreamerConfig | None = None):
         self.tcfg = tcfg
         self.cfg = dcfg or make_config(tcfg.preset, tcfg.overrides)
+        self.device = resolve_device(tcfg.device)
         self.logdir = Path(tcfg.logdir)
-        self.logdir.mkdir(parents=True, exist_ok=True)
-        torch.set_num_threads(tcfg.threads)
-        random.seed(tcfg.seed)
-        np.random.seed(tcfg.seed)
-        torch.manual_seed(tcfg.seed)
-        self.rng = np.random.default_rng(tcfg.seed)
-        self.envs = make_vector_env(tcfg.env, tcfg.envs)
+        self.rng = np.random.default_rng(tcfg.seed)  # replay sampling and the random policy
+        self.act_gen = torch.Generator(self.device).manual_seed(tcfg.seed)  # the policy's samples
+        self.envs = self._make_envs()
         self.spec = obs_spec(self.envs.single_observation_space)
         self.num_actions = action_size(self.envs.single_action_space)
-        self.agent = Dreamer(self.spec, self.num_actions, self.cfg)
+        self.agent = Dreamer(self.spec, self.num_actions, self.cfg).to(self.device)
         self.replay = Replay(self.spec, tcfg.envs, tcfg.replay_size)
         self.batch_steps = self.cfg.batch_size * self.cfg.batch_length
         self.should_train = Ratio(tcfg.train_ratio / self.batch_steps)
-        self.env_steps = 0
-        self.grad_steps = 0
+        self.env_steps = self.grad_steps = self.episodes = 0
         self.wall_s = 0.0  # accumulated over resumed sessions
-        self.episodes = 0
-        obs, _ = self.envs.reset(seed=tcfg.seed)
+        self.reset_loop()
+        self.outcomes: list[int] = []  # goal attempts in order: 1 reached, 0 timed out (info["events"])
+        self.reward_total = 0.0  # summed over every live step of every environment
+        self.tags: dict = {}  # added to every log line (the curriculum's stage)
+        self.extra: dict = {}  # a caller's plain-data state, saved and restored with the checkpoint
+        self._pending_episodes: list[dict] = []
+        self._pending_train: list[dict[str, float]] = []
+        self.last_return: float | None = None
+        self.tb = None
+        self.logdir.mkdir(parents=True, exist_ok=True)
+
+    def _make_envs(self):
+        t = self.tcfg
+        return make_vector_env(
+            t.env,
+            t.envs,
+            kwargs=t.env_kwargs,
+            env_modules=tuple(t.env_modules),
+            vector=t.vector,
+            worker_threads=t.worker_threads,
+        )
+
+    def reset_loop(self, seed: int | None = None) -> None:
+        """Start new episodes in every environment (the loop state of a fresh run)."""
+        obs, _ = self.envs.reset(seed=self.tcfg.seed if seed is None else seed)
+        e = self.tcfg.envs
+        self.stepper = SplitStep(self.envs)
         self.obs = as_dict_obs(obs)
-        e = tcfg.envs
         self.reward = np.zeros(e, np.float32)
         self.is_first = np.ones(e, bool)
         self.is_last = np.zeros(e, bool)
         self.is_terminal = np.zeros(e, bool)
-        self.ep_return = np.zeros(e, np.float64)
-        self.ep_length = np.zeros(e, np.int64)
+        self.stats = [EpisodeStats() for _ in range(e)]
         self.pstate = self.agent.initial_state(e)
-        self._pending_episodes: list[tuple[float, int]] = []
-        self._pending_train: list[dict[str, float]] = []
-        self.tb = None
 
-    # ---- collection ----------------------------------------------------------------------------
-    def collect_step(self) -> None:
-        for i in np.flatnonzero(self.is_first):
-            self.ep_return[i], self.ep_length[i] = 0.0, 0
-        live = ~self.is_first
-        self.ep_return[live] += self.reward[live]
-        self.ep_length[live] += 1
+    # ---- one iteration -------------------------------------------------------------------------
+    def act(self) -> np.ndarray:
+        """Actions [E] for the current observations; stores the step in the replay."""
         if self.tcfg.policy == "random":
             action = self.rng.integers(0, self.num_actions, self.tcfg.envs)
         else:
-            obs_t = to_torch(self.obs)
-            act_t, self.pstate = self.agent.act(obs_t, torch.from_numpy(self.is_first), self.pstate)
-            action = act_t.numpy()
+            first = torch.from_numpy(self.is_first).to(self.device)
+            act_t, self.pstate = self.agent.act(
+                to_torch(self.obs, self.device), first, self.pstate, generator=self.act_gen
+            )
+            action = act_t.cpu().numpy()
         step = dict(self.obs)
         step.update(action=action, reward=self.reward, is_first=self.is_first, is_last=self.is_last)
         step["is_terminal"] = self.is_terminal
         self.replay.add(step)
-        for i in np.flatnonzero(self.is_last):
-            self._pending_episodes.append((float(self.ep_return[i]), int(self.ep_length[i])))
-            self.episodes += 1
-        obs, reward, term, trunc, _ = self.envs.step(action)
+        return action
+
+    def receive(self, result) -> None:
+        obs, reward, term, trunc, info = result
         self.is_first = self.is_last.copy()  # NEXT_STEP autoreset: this step was the reset
         self.obs = as_dict_obs(obs)
         self.reward = np.asarray(reward, np.float32)
         self.is_terminal = np.asarray(term, bool)
-        self.is_last = np.asarray(term, bool) | np.asarray(trunc, bool)
-        self.env_steps += self.tcfg.envs
+        self.is_last = self.is_terminal | np.asarray(trunc, bool)
+        for i in range(self.tcfg.envs):
+            if self.is_first[i]:
+                self.stats[i] = EpisodeStats()
+                continue
+            info_i = env_slice(info, i)
+            self.stats[i].add(float(self.reward[i]), info_i, {k: v[i] for k, v in self.obs.items()})
+            self.reward_total += float(self.reward[i])
+            events = info_i.get("events", {})
+            if events.get("goal_reached"):
+                self.outcomes.append(1)
+            elif events.get("timed_out"):
+                self.outcomes.append(0)
+            if self.is_last[i]:
+                self._pending_episodes.append(self.stats[i].summary())
+                self.episodes += 1
 
     def train_due(self) -> int:
         if self.tcfg.policy == "random":
@@ -181,69 +225,74 @@ class Trainer:
 
     def train_once(self) -> dict[str, float]:
         batch = self.replay.sample(self.cfg.batch_size, self.cfg.batch_length, self.rng)
-        metrics = self.agent.train_step(to_torch(batch))
+        metrics = self.agent.train_step(to_torch(batch, self.device))
         self.grad_steps += 1
         return metrics
 
     def iterate(self) -> None:
-        """One collection step, then the updates it makes due."""
-        self.collect_step()
+        """Act, send the actions, run the due updates while the environments step, receive."""
+        self.stepper.send(self.act())
+        self.env_steps += self.tcfg.envs
         for _ in range(self.train_due()):
             self._pending_train.append(self.train_once())
+        self.receive(self.stepper.receive())
 
     # ---- checkpoints ---------------------------------------------------------------------------
     def state_dict(self) -> dict:
         try:
             envs_blob = pickle.dumps(self.envs)
-        except Exception as e:  # environments holding OS resources cannot be pickled
-            log.warning("environments cannot be pickled (%s): a resume starts new episodes", e)
+        except Exception as e:  # environments holding OS resources (pybullet, worker processes)
+            log.debug("environments cannot be pickled (%s): a resume starts new episodes", e)
             envs_blob = None
-        return {
-            "format": 1,
-            "train_config": to_dict(self.tcfg),
-            "dreamer_config": to_dict(self.cfg),
-            "spec": {k: to_dict(v) for k, v in self.spec.items()},
-            "num_actions": self.num_actions,
-            "model": self.agent.state_dict(),
-            "optimizer": self.agent.opt.state_dict(),
-            "rng": {
-                "torch": torch.get_rng_state(),
-                "numpy_global": np.random.get_state(),
-                "numpy": self.rng.bit_generator.state,
-                "python": random.getstate(),
+        return stamp(
+            TRAIN_FORMAT,
+            TRAIN_VERSION,
+            {
+                "train_config": to_dict(self.tcfg),
+                "dreamer_config": to_dict(self.cfg),
+                "model": self.agent.state_dict(),
+                "optimizer": self.agent.opt.state_dict(),
+                "rng": {
+                    **rng_state(),
+                    "numpy": self.rng.bit_generator.state,
+                    "act": self.act_gen.get_state(),
+                },
+                "counters": {
+                    "env_steps": self.env_steps,
+                    "grad_steps": self.grad_steps,
+                    "episodes": self.episodes,
+                    "wall_s": self.wall_s,
+                    "ratio_prev": self.should_train.prev,
+                    "outcomes": list(self.outcomes),
+                    "reward_total": self.reward_total,
+                },
+                "loop": {
+                    "obs": self.obs,
+                    "reward": self.reward,
+                    "is_first": self.is_first,
+                    "is_last": self.is_last,
+                    "is_terminal": self.is_terminal,
+                    "stats": self.stats,
+                    "pstate": tuple(t.cpu() for t in self.pstate),
+                },
+                "envs": envs_blob,
+                "replay_path": REPLAY,
+                "extra": self.extra,
             },
-            "counters": {
-                "env_steps": self.env_steps,
-                "grad_steps": self.grad_steps,
-                "episodes": self.episodes,
-                "wall_s": self.wall_s,
-                "ratio_prev": self.should_train.prev,
-            },
-            "loop": {
-                "obs": self.obs,
-                "reward": self.reward,
-                "is_first": self.is_first,
-                "is_last": self.is_last,
-                "is_terminal": self.is_terminal,
-                "ep_return": self.ep_return,
-                "ep_length": self.ep_length,
-                "pstate": self.pstate,
-            },
-            "envs": envs_blob,
-            "replay_path": REPLAY,
-        }
+        )
 
     def save(self) -> Path:
+        """Replay, resume checkpoint and the weights-only policy file, each written atomically."""
         path = self.logdir / CHECKPOINT
         self.replay.save(self.logdir / REPLAY)
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(self.state_dict(), tmp)
-        os.replace(tmp, path)
+        save_atomic(self.state_dict(), path)
+        export_policy(self.agent, self.logdir / POLICY, meta={"env_steps": self.env_steps})
         return path
 
     def load(self, path: str | Path | None = None) -> None:
+        """Resume from this run's own checkpoint (it unpickles: never point it at a file from elsewhere)."""
         path = Path(path) if path else self.logdir / CHECKPOINT
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        ckpt = load_resume(path, TRAIN_FORMAT, (TRAIN_VERSION,))
         saved_cfg = from_dict(DreamerConfig, ckpt["dreamer_config"])
         if saved_cfg != self.cfg:
             raise ValueError(
@@ -256,52 +305,53 @@ class Trainer:
         self.env_steps, self.grad_steps, self.episodes = c["env_steps"], c["grad_steps"], c["episodes"]
         self.wall_s = c["wall_s"]
         self.should_train.prev = c["ratio_prev"]
-        loop = ckpt["loop"]
-        self.obs, self.reward = loop["obs"], loop["reward"]
-        self.is_first, self.is_last, self.is_terminal = loop["is_first"], loop["is_last"], loop["is_terminal"]
-        self.ep_return, self.ep_length = loop["ep_return"], loop["ep_length"]
-        self.pstate = loop["pstate"]
+        self.outcomes, self.reward_total = list(c["outcomes"]), float(c["reward_total"])
+        self.extra = ckpt["extra"]
         if ckpt["envs"] is not None:
             self.envs.close()
             self.envs = pickle.loads(ckpt["envs"])
+            self.stepper = SplitStep(self.envs)
+            loop = ckpt["loop"]
+            self.obs, self.reward = loop["obs"], loop["reward"]
+            self.is_first, self.is_last = loop["is_first"], loop["is_last"]
+            self.is_terminal, self.stats = loop["is_terminal"], loop["stats"]
+            self.pstate = tuple(t.to(self.device) for t in loop["pstate"])
         else:  # cannot continue the episodes in flight: start new ones
-            obs, _ = self.envs.reset(seed=self.tcfg.seed + self.env_steps)
-            self.obs = as_dict_obs(obs)
-            self.is_first[:] = True
-            self.is_last[:] = False
-            self.is_terminal[:] = False
-            self.reward[:] = 0.0
+            self.reset_loop(seed=self.tcfg.seed + self.env_steps)
         r = ckpt["rng"]
-        torch.set_rng_state(r["torch"])
-        np.random.set_state(r["numpy_global"])
+        restore_rng(r)
         self.rng.bit_generator.state = r["numpy"]
-        random.setstate(r["python"])
-        self._truncate_metrics()
+        self.act_gen.set_state(r["act"])
+        self._truncate_logs()
 
-    def _truncate_metrics(self) -> None:
-        """Drop metric lines written after the checkpoint (they will be written again)."""
-        path = self.logdir / METRICS
-        if not path.exists():
-            return
-        keep = [
-            ln for ln in path.read_text().splitlines() if ln and json.loads(ln)["env_steps"] <= self.env_steps
-        ]
-        path.write_text("".join(ln + "\n" for ln in keep))
+    def _truncate_logs(self) -> None:
+        """Drop log lines written after the checkpoint (they will be written again)."""
+        for name in (METRICS, EPISODES):
+            path = self.logdir / name
+            if path.exists():
+                lines = path.read_text().splitlines()
+                keep = [ln for ln in lines if ln and json.loads(ln)["env_steps"] <= self.env_steps]
+                path.write_text("".join(ln + "\n" for ln in keep))
 
     # ---- logging -------------------------------------------------------------------------------
     def write_metrics(self, fps: float, gps: float) -> dict:
         rec: dict = {
+            **self.tags,
             "env_steps": self.env_steps,
             "grad_steps": self.grad_steps,
             "wall_s": round(self.wall_s, 2),
         }
         rec["episodes"] = self.episodes
-        if self._pending_episodes:
-            rets = [r for r, _ in self._pending_episodes]
-            rec["episode/return"] = float(np.mean(rets))
-            rec["episode/return_max"] = float(np.max(rets))
-            rec["episode/length"] = float(np.mean([n for _, n in self._pending_episodes]))
-            rec["episode/count"] = len(rets)
+        eps = self._pending_episodes
+        if eps:
+            with open(self.logdir / EPISODES, "a") as f:
+                for ep in eps:
+                    f.write(json.dumps({**self.tags, "env_steps": self.env_steps, **ep}) + "\n")
+            rec["episode/return"] = float(np.mean([e["return"] for e in eps]))
+            rec["episode/return_max"] = float(np.max([e["return"] for e in eps]))
+            rec["episode/length"] = float(np.mean([e["length"] for e in eps]))
+            rec["episode/count"] = len(eps)
+            self.last_return = rec["episode/return"]
         if self._pending_train:
             keys = self._pending_train[0].keys()
             rec.update({f"train/{k}": float(np.mean([m[k] for m in self._pending_train])) for k in keys})
@@ -317,54 +367,106 @@ class Trainer:
         self._pending_train.clear()
         return rec
 
-    def run(self) -> dict:
-        t = self.tcfg
-        if (self.logdir / CHECKPOINT).exists():
-            self.load()
-            log.info(
-                "resumed from %s at env step %d (%d updates)",
-                self.logdir / CHECKPOINT,
-                self.env_steps,
-                self.grad_steps,
-            )
-        if t.tensorboard:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
+    def _open_tensorboard(self) -> None:
+        try:
+            from torch.utils.tensorboard import SummaryWriter
 
-                self.tb = SummaryWriter(str(self.logdir / "tb"))
-            except ImportError:
-                log.warning(
-                    "tensorboard is not installed (pip install 'avsn[tensorboard]'); logging JSONL only"
-                )
+            self.tb = SummaryWriter(str(self.logdir / "tb"))
+        except ImportError:
+            log.warning("tensorboard is not installed (pip install 'avsn[tensorboard]'); logging JSONL only")
+
+    def resume_if_saved(self) -> bool:
+        if not (self.logdir / CHECKPOINT).exists():
+            return False
+        self.load()
+        log.info(
+            "resumed from %s at env step %d (%d updates)",
+            self.logdir / CHECKPOINT,
+            self.env_steps,
+            self.grad_steps,
+        )
+        return True
+
+    def switch_envs(self, env_id: str, kwargs: dict) -> None:
+        """Continue with other environments (a curriculum stage): same agent, optimizer and replay;
+        every environment starts a new episode."""
+        self.envs.close()
+        self.tcfg.env, self.tcfg.env_kwargs = env_id, dict(kwargs)
+        self.envs = self._make_envs()
+        if obs_spec(self.envs.single_observation_space) != self.spec:
+            raise ValueError(f"{env_id}: its observation space differs from the one the agent was built for")
+        self.reset_loop(seed=self.tcfg.seed + self.env_steps)
+
+    def run(
+        self,
+        until_steps: int | None = None,
+        stop: StopRequest | None = None,
+        done: Callable[[], bool] | None = None,
+    ) -> dict:
+        """Train until ``until_steps`` env steps (default ``tcfg.steps``), a stop signal, or ``done()``
+        (asked after every log line); always saves. A fresh trainer whose logdir holds a checkpoint
+        resumes from it first."""
         from tqdm import tqdm
 
+        if self.env_steps == 0:
+            self.resume_if_saved()
+        t = self.tcfg
+        target = t.steps if until_steps is None else until_steps
+        if t.tensorboard and self.tb is None:
+            self._open_tensorboard()
         bar = tqdm(
-            total=t.steps, initial=self.env_steps, unit="step", disable=not t.progress, dynamic_ncols=True
+            total=target,
+            initial=self.env_steps,
+            unit="step",
+            disable=not t.progress,
+            dynamic_ncols=True,
+            mininterval=2.0,
         )
-        last_log_step, last_log_time, last_grad = self.env_steps, time.perf_counter(), self.grad_steps
-        last_save = time.perf_counter()
-        last_return = None
-        session_start = time.perf_counter()
-        wall0 = self.wall_s
-        while self.env_steps < t.steps:
-            before = self.env_steps
-            self.iterate()
-            self.wall_s = wall0 + time.perf_counter() - session_start
-            bar.update(self.env_steps - before)
-            if self.env_steps - last_log_step >= t.log_every:
+        meter = RateMeter()
+        meter.add(self.env_steps, self.grad_steps)
+        last_log = (self.env_steps, self.grad_steps, time.perf_counter())
+        last_save = last_show = time.perf_counter()
+        start, wall0 = time.perf_counter(), self.wall_s
+        with StopRequest() if stop is None else contextlib.nullcontext(stop) as stop:
+            finished = False
+            while self.env_steps < target and not stop and not finished:
+                before = self.env_steps
+                self.iterate()
                 now = time.perf_counter()
-                dt = max(now - last_log_time, 1e-9)
-                rec = self.write_metrics(
-                    (self.env_steps - last_log_step) / dt, (self.grad_steps - last_grad) / dt
-                )
-                last_log_step, last_log_time, last_grad = self.env_steps, now, self.grad_steps
-                last_return = rec.get("episode/return", last_return)
-                bar.set_postfix(
-                    ret=None if last_return is None else round(last_return, 2), upd=self.grad_steps
-                )
-            if time.perf_counter() - last_save >= t.save_every_s:
-                self.save()
-                last_save = time.perf_counter()
-        bar.close()
-        self.save()
-        return {"env_steps": self.env_steps, "grad_steps": self.grad_steps, "wall_s": self.wall_s}
+                self.wall_s = wall0 + now - start
+                bar.update(self.env_steps - before)
+                if self.env_steps - last_log[0] >= t.log_every:
+                    dt = max(now - last_log[2], 1e-9)
+                    self.write_metrics(
+                        (self.env_steps - last_log[0]) / dt, (self.grad_steps - last_log[1]) / dt
+                    )
+                    last_log = (self.env_steps, self.grad_steps, now)
+                    finished = done is not None and done()
+                if now - last_show >= 2.0:
+                    rates = meter.add(self.env_steps, self.grad_steps)
+                    bar.set_postfix_str(
+                        progress_text(self.env_steps, self.grad_steps, *rates, self.last_return)
+                    )
+                    last_show = now
+                if now - last_save >= t.save_every_s:
+                    self.save()
+                    last_save = time.perf_counter()
+            bar.close()
+            path = self.save()
+            stopped = stop.signal_name
+        if stopped:
+            print(
+                f"stopped by {stopped} at env step {self.env_steps:,}; checkpoint saved to {path}; "
+                "rerun the same command to resume"
+            )
+        return {
+            "env_steps": self.env_steps,
+            "grad_steps": self.grad_steps,
+            "wall_s": self.wall_s,
+            "stopped": stopped,
+        }
+
+    def close(self) -> None:
+        self.envs.close()
+        if self.tb is not None:
+            self.tb.close()

@@ -11,6 +11,7 @@ from avsn.agent.dreamer_config import make_config
 from avsn.agent.dreamer_policy import DreamerPolicy
 from avsn.agent.policy import Command, PolicyNotFound, available_policies, load_policy
 from avsn.agent.spaces import obs_spec
+from avsn.agent.weights import export_policy
 
 
 def test_registry_knows_dreamer_and_random_and_rejects_unknown_names():
@@ -71,18 +72,9 @@ def test_dreamer_policy_from_checkpoint_acts_on_dict_observations(tmp_path):
     spec = obs_spec(space)
     cfg = make_config("tiny", ["enc.mults=[2,3,4]", "dec.mults=[2,3,4]"])
     agent = Dreamer(spec, 180, cfg)
-    from avsn.config import to_dict
 
-    ckpt = tmp_path / "checkpoint.pt"
-    torch.save(
-        {
-            "spec": {k: to_dict(v) for k, v in spec.items()},
-            "num_actions": 180,
-            "dreamer_config": to_dict(cfg),
-            "model": agent.state_dict(),
-        },
-        ckpt,
-    )
+    ckpt = export_policy(agent, tmp_path / "policy.pt")
+    assert torch.load(ckpt, weights_only=True)["format"] == "avsn-dreamer-policy"
     pol = load_policy("dreamer", checkpoint=str(ckpt))
     assert set(pol.inputs) == set(space.spaces)
     pol.reset()

@@ -51,16 +51,18 @@ def test_cli_trains_resumes_and_plots(tmp_path):
         "--replay-size", "2000", "--logdir", str(logdir), "--no-progress",
     ]  # fmt: skip
     assert avsn_train([*args, "--steps", "48"]) == 0
-    assert (logdir / "checkpoint.pt").exists() and (logdir / "replay.npz").exists()
+    assert (
+        (logdir / "checkpoint.pt").exists()
+        and (logdir / "policy.pt").exists()
+        and (logdir / "replay.npz").exists()
+    )
     assert avsn_train([*args, "--steps", "80"]) == 0  # resumes
     recs = [json.loads(ln) for ln in (logdir / "metrics.jsonl").read_text().splitlines()]
     assert recs[-1]["env_steps"] == 80 and recs[-1]["grad_steps"] > 0
     assert "train/loss/rec/image" in recs[-1] and "fps/grad_steps" in recs[-1]
     from avsn.agent.evaluate import evaluate
 
-    returns = evaluate(
-        str(logdir / "checkpoint.pt"), "avsn-agent/PixelGoalGrid-v1", episodes=2, progress=False
-    )
+    returns = evaluate(str(logdir / "policy.pt"), "avsn-agent/PixelGoalGrid-v1", episodes=2, progress=False)
     assert len(returns) == 2 and all(-0.02 * 40 - 1e-9 <= r <= 1.0 for r in returns)
     out = tmp_path / "curve.png"
     assert train.main(["--plot", str(logdir), "--out", str(out), "--threshold", "0.8"]) == 0

@@ -1,0 +1,144 @@
+"""``avsn-train curriculum``: train through a curriculum file, resume it, or draw its Figure 4.
+
+    avsn-train curriculum --config configs/curriculum_active_vision.yaml --logdir runs/av
+    avsn-train curriculum --plot runs/av --out fig4.png      # return over the curriculum + success per stage
+
+Rerunning the same command continues the run in ``--logdir`` from its last checkpoint (stage,
+weights, optimizer, replay). Ctrl-C or SIGTERM saves and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from avsn.checkpoint import seed_everything
+from avsn.config import ConfigError
+
+from .curriculum import CurriculumError, load_curriculum
+from .curriculum_run import STATE, CurriculumRunner
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="avsn-train curriculum",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--config", help="curriculum YAML file")
+    p.add_argument("--logdir", help="run folder (resumed when it holds a checkpoint)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--device", choices=["auto", "cpu", "cuda"], default="auto", help="auto: CUDA when present"
+    )
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--plot", metavar="LOGDIR", help="draw Figure 4 of this run instead of training")
+    p.add_argument("--out", default="curriculum_return.png", help="figure path for --plot")
+    return p
+
+
+def stage_summary(logdir: Path) -> list[dict]:
+    """Per stage: env steps, episodes, mean return and success rate of its episodes."""
+    eps = [json.loads(ln) for ln in (logdir / "episodes.jsonl").read_text().splitlines() if ln]
+    stages = json.loads((logdir / STATE).read_text())["stages"]
+    out = []
+    for st in stages:
+        mine = [e for e in eps if e.get("stage") == st["name"]]
+        goals = sum(e.get("goals", 0) for e in mine)
+        attempts = goals + sum(e.get("timeouts", 0) for e in mine)
+        end = st["end_steps"]
+        out.append(
+            {
+                "stage": st["name"],
+                "env_steps": (
+                    end if end is not None else (mine[-1]["env_steps"] if mine else st["start_steps"])
+                )
+                - st["start_steps"],
+                "episodes": len(mine),
+                "mean_return": float(np.mean([e["return"] for e in mine])) if mine else float("nan"),
+                "success": goals / attempts if attempts else float("nan"),
+                "reason": st["reason"],
+            }
+        )
+    return out
+
+
+def plot(logdir: str | Path, out: str | Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    logdir = Path(logdir)
+    eps = [json.loads(ln) for ln in (logdir / "episodes.jsonl").read_text().splitlines() if ln]
+    stages = json.loads((logdir / STATE).read_text())["stages"]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [3, 1]})
+    if eps:
+        x = np.array([e["env_steps"] for e in eps])
+        y = np.array([e["return"] for e in eps])
+        ax.plot(x, y, ".", alpha=0.35, label="episode")
+        k = max(1, min(10, len(y) // 5))
+        ax.plot(x[k - 1 :], np.convolve(y, np.ones(k) / k, "valid"), "-", label=f"mean of {k}")
+    for st in stages:
+        ax.axvline(st["start_steps"], color="gray", ls="--", lw=0.8)
+        ax.text(
+            st["start_steps"],
+            1.0,
+            f" {st['name']}",
+            rotation=90,
+            va="top",
+            fontsize=7,
+            transform=ax.get_xaxis_transform(),
+        )
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("episodic return")
+    ax.set_title("Figure 4: return over the curriculum (dashed: stage starts)")
+    ax.legend(loc="lower right", fontsize=8)
+    summ = stage_summary(logdir)
+    bx.bar(range(len(summ)), [0 if np.isnan(s["success"]) else s["success"] for s in summ])
+    bx.set_xticks(range(len(summ)), [s["stage"] for s in summ], rotation=60, ha="right", fontsize=7)
+    bx.set_ylim(0, 1)
+    bx.set_title("goal success per stage")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s [curriculum] %(levelname)s %(message)s")
+    args = build_parser().parse_args(argv)
+    if args.plot:
+        print(plot(args.plot, args.out))
+        for row in stage_summary(Path(args.plot)):
+            print(json.dumps(row))
+        return 0
+    if not args.config or not args.logdir:
+        print("avsn-train curriculum: --config and --logdir are required (or --plot LOGDIR)", file=sys.stderr)
+        return 2
+    try:
+        cur = load_curriculum(args.config)
+    except (CurriculumError, ConfigError) as e:
+        print(f"avsn-train curriculum: {e}", file=sys.stderr)
+        return 2
+    seed_everything(args.seed)  # the entry point owns global state
+    try:
+        runner = CurriculumRunner(cur, args.logdir, args.seed, args.device, progress=not args.no_progress)
+    except (ConfigError, ValueError) as e:
+        print(f"avsn-train curriculum: {e}", file=sys.stderr)
+        return 2
+    torch.set_num_threads(runner.trainer.tcfg.threads)
+    summary = runner.run()
+    logging.getLogger("avsn.agent").info("curriculum: %s", json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,186 @@
+"""Running a curriculum (:mod:`.curriculum`) with one :class:`~.trainer.Trainer` in one run folder.
+
+The trainer's checkpoint carries the curriculum's state (stage, where it started, the reward log of
+the criteria), so a restart continues the stage it was in, replay included. Files in ``logdir``:
+
+- what the trainer writes (``checkpoint.pt``, ``replay.npz``, ``policy.pt``, ``metrics.jsonl``,
+  ``episodes.jsonl``; every line tagged with its ``stage``);
+- ``curriculum.json``: the stages so far, with the env step each started and ended at, the reason
+  it ended and the wall time (Figure 4's boundaries);
+- ``progress.json``: ``stage``, ``stage_index``, ``stages``, ``env_steps``, ``episodes``,
+  ``last_return``, ``done``, ``updated_unix`` (what a sweep's status table reads);
+- ``policies/<k>_<stage>.pt``: the weights-only policy at the end of each stage (the milestones).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from avsn.config import from_dict, to_dict
+
+from .curriculum import Curriculum, criterion_met, train_presets
+from .progress import StopRequest
+from .trainer import TrainConfig, Trainer
+from .weights import export_policy
+
+log = logging.getLogger("avsn.agent")
+
+STATE = "curriculum.json"
+PROGRESS = "progress.json"
+
+
+@dataclass
+class StageRecord:
+    index: int
+    name: str
+    env: str
+    start_steps: int
+    end_steps: int | None = None
+    reason: str | None = None
+    start_wall_s: float = 0.0
+    end_wall_s: float | None = None
+
+
+@dataclass
+class CurriculumState:
+    stage_index: int = 0
+    stage_start_steps: int = 0
+    outcome0: int = 0  # index into trainer.outcomes where this stage's attempts begin
+    reward0: float = 0.0  # trainer.reward_total when this stage began
+    reward_log: list[tuple[int, float]] = field(default_factory=list)  # (stage steps, stage reward)
+    history: list[StageRecord] = field(default_factory=list)
+    done: bool = False
+
+
+def train_config(cur: Curriculum, logdir: str, seed: int, device: str) -> TrainConfig:
+    """The preset's TrainConfig fields, then the curriculum's ``train:`` fields, then the run's."""
+    fields = {**train_presets()[cur.train_preset], **cur.train}
+    fields["overrides"] = [*fields.get("overrides", []), *cur.overrides]
+    first = cur.stages[0]
+    fields.update(
+        env=first.env,
+        env_kwargs=cur.stage_kwargs(first),
+        env_modules=list(cur.env_modules),
+        steps=sum(s.max_steps for s in cur.stages),
+        logdir=str(logdir),
+        seed=seed,
+        device=device,
+    )
+    return from_dict(TrainConfig, fields, source=f"train preset {cur.train_preset}")
+
+
+def _write_json(path: Path, data) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+class CurriculumRunner:
+    def __init__(
+        self, cur: Curriculum, logdir: str | Path, seed: int = 0, device: str = "auto", progress=True
+    ):
+        self.cur = cur
+        self.logdir = Path(logdir)
+        tcfg = train_config(cur, str(self.logdir), seed, device)
+        tcfg.progress = progress
+        self.trainer = Trainer(tcfg)
+        self.state = CurriculumState()
+        self._reason: str | None = None
+        if self.trainer.resume_if_saved() and "curriculum" in self.trainer.extra:
+            self.state = from_dict(CurriculumState, self.trainer.extra["curriculum"], source="checkpoint")
+            if not self.state.done:
+                st = cur.stages[self.state.stage_index]
+                self.trainer.switch_envs(st.env, cur.stage_kwargs(st))
+                log.info(
+                    "continuing stage %d (%s) at env step %d",
+                    self.state.stage_index,
+                    st.name,
+                    self.trainer.env_steps,
+                )
+        if not self.state.history:
+            self.state.history.append(StageRecord(0, cur.stages[0].name, cur.stages[0].env, 0))
+
+    def _save_state(self) -> None:
+        self.trainer.extra["curriculum"] = to_dict(self.state)
+        _write_json(
+            self.logdir / STATE, {"stages": [to_dict(h) for h in self.state.history], "done": self.state.done}
+        )
+        st = self.cur.stages[min(self.state.stage_index, len(self.cur.stages) - 1)]
+        progress = {
+            "stage": st.name,
+            "stage_index": self.state.stage_index,
+            "stages": len(self.cur.stages),
+            "env_steps": self.trainer.env_steps,
+            "episodes": self.trainer.episodes,
+            "last_return": self.trainer.last_return,
+            "done": self.state.done,
+            "updated_unix": time.time(),
+        }
+        _write_json(self.logdir / PROGRESS, progress)
+
+    def _stage_done(self) -> bool:
+        """Asked by the trainer after every log line: log the reward, save the state, test the criterion."""
+        tr, state = self.trainer, self.state
+        st = self.cur.stages[state.stage_index]
+        stage_steps = tr.env_steps - state.stage_start_steps
+        state.reward_log.append((stage_steps, tr.reward_total - state.reward0))
+        self._reason = criterion_met(st.advance, tr.outcomes[state.outcome0 :], state.reward_log, stage_steps)
+        self._save_state()
+        return self._reason is not None
+
+    def run(self) -> dict:
+        tr, cur, state = self.trainer, self.cur, self.state
+        with StopRequest() as stop:
+            while not state.done and not stop:
+                st = cur.stages[state.stage_index]
+                tr.tags = {"stage": st.name, "stage_index": state.stage_index}
+                self._reason = None
+                self._save_state()
+                tr.run(until_steps=state.stage_start_steps + st.max_steps, stop=stop, done=self._stage_done)
+                if stop:
+                    break
+                self._advance(self._reason or f"step cap of {st.max_steps:,} env steps")
+            self._save_state()
+            tr.save()
+        tr.close()
+        return {
+            "env_steps": tr.env_steps,
+            "stage_index": state.stage_index,
+            "done": state.done,
+            "stopped": stop.signal_name,
+        }
+
+    def _advance(self, reason: str) -> None:
+        tr, cur, state = self.trainer, self.cur, self.state
+        i = state.stage_index
+        st = cur.stages[i]
+        rec = state.history[-1]
+        rec.end_steps, rec.reason, rec.end_wall_s = tr.env_steps, reason, tr.wall_s
+        log.info("stage %d (%s) ends at env step %d: %s", i, st.name, tr.env_steps, reason)
+        export_policy(
+            tr.agent,
+            self.logdir / "policies" / f"{i}_{st.name}.pt",
+            meta={"stage": st.name, "env_steps": tr.env_steps},
+        )
+        state.stage_index = i + 1
+        state.stage_start_steps, state.outcome0, state.reward0 = (
+            tr.env_steps,
+            len(tr.outcomes),
+            tr.reward_total,
+        )
+        state.reward_log = []
+        if state.stage_index >= len(cur.stages):
+            state.done = True
+        else:
+            nxt = cur.stages[state.stage_index]
+            state.history.append(
+                StageRecord(state.stage_index, nxt.name, nxt.env, tr.env_steps, start_wall_s=tr.wall_s)
+            )
+            tr.switch_envs(nxt.env, cur.stage_kwargs(nxt))
+        self._save_state()
+        tr.save()
