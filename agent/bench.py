@@ -101,6 +101,34 @@ def bench_train(space, num_actions, preset, b, t, repeats, warmup, overrides=())
     }
 
 
+DESIGNS = {
+    # the reference 2024 CNN (stride-1 5x5 convolutions + max-pool, NCHW) at the size1m widths
+    "reference_2024": ("size1m", []),
+    # presets.yaml `avsn`: the 2023 paper's strided CNN, channels_last, compiled world model
+    "avsn_preset": ("avsn", []),
+    "avsn_preset_eager": ("avsn", ["compile=false"]),
+}
+
+
+def bench_designs(b: int, t: int, repeats: int, warmup: int) -> dict:
+    """Full update on the AVSN observation per CNN design, in one process (same machine state)."""
+    out = {}
+    for name, (preset, overrides) in DESIGNS.items():
+        t0 = time.perf_counter()
+        torch.manual_seed(0)
+        cfg = make_config(preset, [f"batch_size={b}", f"batch_length={t}", *overrides])
+        agent = Dreamer(obs_spec(avsn_space()), 180, cfg)
+        batch = random_batch(agent.spec, 180, b, t)
+        agent.train_step(batch)  # compiles when the preset asks for it
+        first_s = time.perf_counter() - t0
+        wm = _median_time(
+            lambda agent=agent, batch=batch: agent.train_step(batch, imagine=False), repeats, warmup
+        )
+        full = _median_time(lambda agent=agent, batch=batch: agent.train_step(batch), repeats, warmup)
+        out[name] = {"wm_s": wm, "full_s": full, **({"compile_s": first_s} if cfg.compile else {})}
+    return out
+
+
 def bench_policy(space, num_actions, preset, repeats, warmup, compile_: bool = False) -> dict:
     torch.manual_seed(0)
     agent = Dreamer(obs_spec(space), num_actions, make_config(preset)).eval()
@@ -138,6 +166,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--compile", action="store_true", help="also time torch.compile of the policy step")
     p.add_argument("--avsn-train", action="store_true", help="also time training on the AVSN observation")
+    p.add_argument(
+        "--designs",
+        action="store_true",
+        help="time the AVSN observation's update with the reference 2024 CNN and with the AVSN preset "
+        "(strided CNN, channels_last, compiled world model) side by side",
+    )
     p.add_argument("--json", default=None, help="write the results to this file")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -149,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
         res["train_avsn"] = bench_train(
             avsn_space(), 180, args.preset, args.batch, args.length, args.repeats, args.warmup
         )
+    if args.designs:
+        res["designs"] = bench_designs(args.batch, args.length, args.repeats, args.warmup)
     n = max(50, 20 * args.repeats)
     res["policy_cartpole"] = bench_policy(cartpole_space(), 2, args.preset, n, 10, args.compile)
     res["policy_avsn"] = bench_policy(avsn_space(), 180, args.preset, n, 10, args.compile)
@@ -161,6 +197,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"full update {r['full_steps_per_s']:.2f} steps/s ({r['full_s'] * 1e3:.0f} ms), "
                 f"actor-critic share {r['ac_s'] * 1e3:.0f} ms, {r['params']:,} parameters"
             )
+    for name, r in res.get("designs", {}).items():
+        extra = f" (compile {r['compile_s']:.0f} s)" if "compile_s" in r else ""
+        wm_ms, full_ms = r["wm_s"] * 1e3, r["full_s"] * 1e3
+        print(f"  AVSN update, {name}: world model {wm_ms:.0f} ms, full update {full_ms:.0f} ms{extra}")
+    if "designs" in res:
+        d = res["designs"]
+        ratio = d["reference_2024"]["full_s"] / d["avsn_preset"]["full_s"]
+        print(f"  ratio reference / avsn preset: full update {ratio:.2f}x")
     for name in ("policy_cartpole", "policy_avsn"):
         r = res[name]
         extra = ""

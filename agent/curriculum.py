@@ -14,7 +14,9 @@ stage (same weights, optimizer and replay); only the environments change. A curr
         max_steps: 150000
 
 A stage ends when its criterion holds or after ``max_steps`` env steps; both are written to the
-run's ``curriculum.json`` with the step and the reason. Criteria:
+run's ``curriculum.json`` with the step and the reason. A stage marked ``branch: true`` keeps the
+training state at its end in ``branches/<k>_<name>/``; another curriculum (an ablation) with
+``start_from:`` that folder continues from it through its own stages. Criteria:
 
 - ``success``: of the last ``attempts`` goal attempts in this stage (goal reached or 207 s timeout),
   at least ``at_least`` reached;
@@ -70,6 +72,9 @@ class Stage:
     max_steps: int
     advance: Advance = field(default_factory=Advance)
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    # keep the training state at the end of this stage (branches/<k>_<name>/) for runs that
+    # start from it (a curriculum's start_from)
+    branch: bool = False
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,9 @@ class Curriculum:
     # TrainConfig fields over the preset (e.g. envs, replay_size), then DreamerConfig --set strings
     train: dict[str, Any] = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)
+    # a branch folder of another run (RUN/branches/<k>_<name>): this run starts from its training
+    # state (weights, optimizer, replay, counters) and goes through its own stages from there
+    start_from: str | None = None
 
     def stage_kwargs(self, stage: Stage) -> dict[str, Any]:
         return {**self.env_kwargs, **stage.env_kwargs}
@@ -114,6 +122,10 @@ def check_curriculum(cur: Curriculum, source: str) -> None:
             importlib.import_module(name)
         except ImportError as e:
             raise CurriculumError(f"{source}: env_modules: cannot import {name!r} ({e})") from e
+    if cur.start_from is not None and not (Path(cur.start_from) / "checkpoint.pt").is_file():
+        raise CurriculumError(
+            f"{source}: start_from: {cur.start_from} holds no checkpoint.pt (a run's branches/ folder)"
+        )
     names = [s.name for s in cur.stages]
     if len(set(names)) != len(names):
         raise CurriculumError(f"{source}: stages: stage names must be unique, got {names}")

@@ -9,7 +9,9 @@ the criteria), so a restart continues the stage it was in, replay included. File
   it ended and the wall time (Figure 4's boundaries);
 - ``progress.json``: ``stage``, ``stage_index``, ``stages``, ``env_steps``, ``episodes``,
   ``last_return``, ``done``, ``updated_unix`` (what a sweep's status table reads);
-- ``policies/<k>_<stage>.pt``: the weights-only policy at the end of each stage (the milestones).
+- ``policies/<k>_<stage>.pt``: the weights-only policy at the end of each stage (the milestones);
+- ``branches/<k>_<stage>/``: the training state at the end of a stage marked ``branch: true``
+  (hard links), where ablations start from.
 """
 
 from __future__ import annotations
@@ -25,13 +27,26 @@ from avsn.config import from_dict, to_dict
 
 from .curriculum import Curriculum, criterion_met, train_presets
 from .progress import StopRequest
-from .trainer import TrainConfig, Trainer
+from .trainer import CHECKPOINT, POLICY, REPLAY, TrainConfig, Trainer
 from .weights import export_policy
 
 log = logging.getLogger("avsn.agent")
 
 STATE = "curriculum.json"
 PROGRESS = "progress.json"
+BRANCHES = "branches"
+STATE_FILES = (CHECKPOINT, REPLAY, POLICY)
+
+
+def link_state(src: Path, dst: Path) -> None:
+    """Hard-link a run's training state into ``dst``: no copy of the replay (gigabytes); the source
+    run replaces its files atomically (a new inode), so the links keep the state of this moment."""
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in STATE_FILES:
+        target = dst / name
+        if target.exists():
+            target.unlink()
+        os.link(src / name, target)
 
 
 @dataclass
@@ -55,6 +70,7 @@ class CurriculumState:
     reward_log: list[tuple[int, float]] = field(default_factory=list)  # (stage steps, stage reward)
     history: list[StageRecord] = field(default_factory=list)
     done: bool = False
+    branched_from: str | None = None
 
 
 def train_config(cur: Curriculum, logdir: str, seed: int, device: str) -> TrainConfig:
@@ -91,7 +107,12 @@ class CurriculumRunner:
         self.trainer = Trainer(tcfg)
         self.state = CurriculumState()
         self._reason: str | None = None
-        if self.trainer.resume_if_saved() and "curriculum" in self.trainer.extra:
+        branched = cur.start_from is not None and not (self.logdir / CHECKPOINT).exists()
+        if branched:
+            link_state(Path(cur.start_from), self.logdir)
+        if self.trainer.resume_if_saved() and branched:
+            self._start_branch(Path(cur.start_from))
+        elif "curriculum" in self.trainer.extra:
             self.state = from_dict(CurriculumState, self.trainer.extra["curriculum"], source="checkpoint")
             if not self.state.done:
                 st = cur.stages[self.state.stage_index]
@@ -105,11 +126,20 @@ class CurriculumRunner:
         if not self.state.history:
             self.state.history.append(StageRecord(0, cur.stages[0].name, cur.stages[0].env, 0))
 
+    def _start_branch(self, source: Path) -> None:
+        """Continue another run's training state through this curriculum's stages, from stage 0."""
+        tr, st = self.trainer, self.cur.stages[0]
+        self.state = CurriculumState(0, tr.env_steps, len(tr.outcomes), tr.reward_total)
+        self.state.history.append(StageRecord(0, st.name, st.env, tr.env_steps, start_wall_s=tr.wall_s))
+        self.state.branched_from = f"{source} at env step {tr.env_steps}"
+        tr.switch_envs(st.env, self.cur.stage_kwargs(st))
+        log.info("starting from %s", self.state.branched_from)
+
     def _save_state(self) -> None:
         self.trainer.extra["curriculum"] = to_dict(self.state)
-        _write_json(
-            self.logdir / STATE, {"stages": [to_dict(h) for h in self.state.history], "done": self.state.done}
-        )
+        summary = {"stages": [to_dict(h) for h in self.state.history], "done": self.state.done}
+        summary["branched_from"] = self.state.branched_from
+        _write_json(self.logdir / STATE, summary)
         st = self.cur.stages[min(self.state.stage_index, len(self.cur.stages) - 1)]
         progress = {
             "stage": st.name,
@@ -117,7 +147,7 @@ class CurriculumRunner:
             "stages": len(self.cur.stages),
             "env_steps": self.trainer.env_steps,
             "episodes": self.trainer.episodes,
-            "last_return": self.trainer.last_return,
+            "last_return": self.trainer.log.last_return,
             "done": self.state.done,
             "updated_unix": time.time(),
         }
@@ -184,3 +214,5 @@ class CurriculumRunner:
             tr.switch_envs(nxt.env, cur.stage_kwargs(nxt))
         self._save_state()
         tr.save()
+        if st.branch:
+            link_state(self.logdir, self.logdir / BRANCHES / f"{i}_{st.name}")

@@ -7,7 +7,7 @@ center), and ``act(inputs) -> Command``. A :class:`Command` carries the discrete
 ``vis_window`` and the pan applied. Policies are created by name through :func:`load_policy`, the
 same way in the ``rl`` role, the environments and the evaluation runner:
 
-    policy = load_policy("dreamer", checkpoint="runs/avsn/checkpoint.pt")
+    policy = load_policy("dreamer", checkpoint="runs/avsn/policy.pt")
     policy = load_policy("random", seed=0)
     policy.reset(); cmd = policy.act(observation)
 

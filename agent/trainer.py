@@ -23,7 +23,6 @@ Follows the reference's ``embodied/run/train.py``:
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import pickle
 import time
@@ -44,6 +43,7 @@ from .dreamer_config import DreamerConfig, make_config
 from .episode_stats import EpisodeStats
 from .progress import RateMeter, StopRequest, progress_text
 from .replay import Replay
+from .run_log import RunLog
 from .spaces import action_size, obs_spec
 from .weights import export_policy
 
@@ -52,8 +52,6 @@ log = logging.getLogger("avsn.agent")
 CHECKPOINT = "checkpoint.pt"
 POLICY = "policy.pt"
 REPLAY = "replay.npz"
-METRICS = "metrics.jsonl"
-EPISODES = "episodes.jsonl"
 TRAIN_FORMAT = "avsn-dreamer-train"
 TRAIN_VERSION = 2
 
@@ -146,10 +144,7 @@ class Trainer:
         self.reward_total = 0.0  # summed over every live step of every environment
         self.tags: dict = {}  # added to every log line (the curriculum's stage)
         self.extra: dict = {}  # a caller's plain-data state, saved and restored with the checkpoint
-        self._pending_episodes: list[dict] = []
-        self._pending_train: list[dict[str, float]] = []
-        self.last_return: float | None = None
-        self.tb = None
+        self.log = RunLog(self.logdir, tcfg.tensorboard)
         self.logdir.mkdir(parents=True, exist_ok=True)
 
     def _make_envs(self):
@@ -213,7 +208,7 @@ class Trainer:
             elif events.get("timed_out"):
                 self.outcomes.append(0)
             if self.is_last[i]:
-                self._pending_episodes.append(self.stats[i].summary())
+                self.log.episodes.append(self.stats[i].summary())
                 self.episodes += 1
 
     def train_due(self) -> int:
@@ -234,7 +229,7 @@ class Trainer:
         self.stepper.send(self.act())
         self.env_steps += self.tcfg.envs
         for _ in range(self.train_due()):
-            self._pending_train.append(self.train_once())
+            self.log.train.append(self.train_once())
         self.receive(self.stepper.receive())
 
     # ---- checkpoints ---------------------------------------------------------------------------
@@ -322,58 +317,11 @@ class Trainer:
         restore_rng(r)
         self.rng.bit_generator.state = r["numpy"]
         self.act_gen.set_state(r["act"])
-        self._truncate_logs()
+        self.log.truncate(self.env_steps)
 
-    def _truncate_logs(self) -> None:
-        """Drop log lines written after the checkpoint (they will be written again)."""
-        for name in (METRICS, EPISODES):
-            path = self.logdir / name
-            if path.exists():
-                lines = path.read_text().splitlines()
-                keep = [ln for ln in lines if ln and json.loads(ln)["env_steps"] <= self.env_steps]
-                path.write_text("".join(ln + "\n" for ln in keep))
-
-    # ---- logging -------------------------------------------------------------------------------
     def write_metrics(self, fps: float, gps: float) -> dict:
-        rec: dict = {
-            **self.tags,
-            "env_steps": self.env_steps,
-            "grad_steps": self.grad_steps,
-            "wall_s": round(self.wall_s, 2),
-        }
-        rec["episodes"] = self.episodes
-        eps = self._pending_episodes
-        if eps:
-            with open(self.logdir / EPISODES, "a") as f:
-                for ep in eps:
-                    f.write(json.dumps({**self.tags, "env_steps": self.env_steps, **ep}) + "\n")
-            rec["episode/return"] = float(np.mean([e["return"] for e in eps]))
-            rec["episode/return_max"] = float(np.max([e["return"] for e in eps]))
-            rec["episode/length"] = float(np.mean([e["length"] for e in eps]))
-            rec["episode/count"] = len(eps)
-            self.last_return = rec["episode/return"]
-        if self._pending_train:
-            keys = self._pending_train[0].keys()
-            rec.update({f"train/{k}": float(np.mean([m[k] for m in self._pending_train])) for k in keys})
-        rec["fps/env"] = round(fps, 2)
-        rec["fps/grad_steps"] = round(gps, 4)
-        with open(self.logdir / METRICS, "a") as f:
-            f.write(json.dumps(rec) + "\n")
-        if self.tb is not None:
-            for k, v in rec.items():
-                if isinstance(v, (int, float)) and k != "env_steps":
-                    self.tb.add_scalar(k, v, self.env_steps)
-        self._pending_episodes.clear()
-        self._pending_train.clear()
-        return rec
-
-    def _open_tensorboard(self) -> None:
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-
-            self.tb = SummaryWriter(str(self.logdir / "tb"))
-        except ImportError:
-            log.warning("tensorboard is not installed (pip install 'avsn[tensorboard]'); logging JSONL only")
+        head = {"env_steps": self.env_steps, "grad_steps": self.grad_steps, "wall_s": round(self.wall_s, 2)}
+        return self.log.write({**head, "episodes": self.episodes}, self.tags, fps, gps)
 
     def resume_if_saved(self) -> bool:
         if not (self.logdir / CHECKPOINT).exists():
@@ -412,8 +360,6 @@ class Trainer:
             self.resume_if_saved()
         t = self.tcfg
         target = t.steps if until_steps is None else until_steps
-        if t.tensorboard and self.tb is None:
-            self._open_tensorboard()
         bar = tqdm(
             total=target,
             initial=self.env_steps,
@@ -445,7 +391,7 @@ class Trainer:
                 if now - last_show >= 2.0:
                     rates = meter.add(self.env_steps, self.grad_steps)
                     bar.set_postfix_str(
-                        progress_text(self.env_steps, self.grad_steps, *rates, self.last_return)
+                        progress_text(self.env_steps, self.grad_steps, *rates, self.log.last_return)
                     )
                     last_show = now
                 if now - last_save >= t.save_every_s:
@@ -468,5 +414,4 @@ class Trainer:
 
     def close(self) -> None:
         self.envs.close()
-        if self.tb is not None:
-            self.tb.close()
+        self.log.close()

@@ -1,0 +1,212 @@
+"""The curriculum: its file is checked before a run, stages advance on their criteria or caps,
+and a stopped run resumes in the stage it was in."""
+
+import json
+import os
+import signal
+
+import pytest
+import yaml
+
+from avsn.agent.curriculum import (
+    Advance,
+    CurriculumError,
+    PlateauCriterion,
+    SuccessCriterion,
+    criterion_met,
+    load_curriculum,
+)
+from avsn.agent.curriculum_run import CurriculumRunner
+from avsn.agent.episode_stats import EpisodeStats
+from avsn.checkpoint import seed_everything
+from avsn.config import ConfigError
+
+REPO_CONFIG = os.path.join(os.path.dirname(__file__), "..", "configs", "curriculum_active_vision.yaml")
+
+
+def test_the_shipped_curriculum_follows_the_paper_order():
+    cur = load_curriculum(REPO_CONFIG)
+    assert [s.name for s in cur.stages] == [
+        "goals",
+        "obstacles",
+        "ped1",
+        "ped2",
+        "ped3",
+        "island",
+        "construction",
+    ]
+    assert [cur.stage_kwargs(s).get("num_pedestrians") for s in cur.stages[:5]] == [0, 0, 1, 2, 3]
+    assert cur.stages[5].env == "avsn/Island-v0" and cur.stages[6].env == "avsn/Construction-v0"
+    assert all(s.advance.success or s.advance.plateau for s in cur.stages)
+
+
+def write(tmp_path, stage: dict, **top) -> str:
+    data = {"train_preset": "tiny", "env_modules": ["avsn.sim"], "stages": [stage], **top}
+    path = tmp_path / "cur.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+GOOD = {"name": "a", "env": "avsn/Inspection-v0", "max_steps": 10, "advance": {"success": {"attempts": 5}}}
+
+
+@pytest.mark.parametrize(
+    ("change", "error", "message"),
+    [
+        (
+            {"env": "avsn/Atlantis-v0"},
+            CurriculumError,
+            r"stages\[0\] \(a\): env: unknown environment 'avsn/Atlantis-v0'",
+        ),
+        ({"env_kwargs": {"densty_scale": 1.0}}, CurriculumError, r"takes no 'densty_scale'"),
+        ({"advance": {}}, CurriculumError, r"advance: give a criterion"),
+        ({"max_step": 3}, ConfigError, r"max_step"),
+        (
+            {"advance": {"success": {"attempts": "many"}}},
+            ConfigError,
+            r"stages\.0\.advance\.success\.attempts|attempts",
+        ),
+    ],
+)
+def test_a_bad_stage_is_refused_by_name(tmp_path, change, error, message):
+    with pytest.raises(error, match=message):
+        load_curriculum(write(tmp_path, {**GOOD, **change}))
+
+
+def test_an_unknown_train_preset_is_refused(tmp_path):
+    with pytest.raises(CurriculumError, match="train_preset: unknown preset 'huge'"):
+        load_curriculum(write(tmp_path, GOOD, train_preset="huge"))
+
+
+def test_success_criterion_counts_the_last_attempts():
+    adv = Advance(success=SuccessCriterion(attempts=4, at_least=0.75))
+    assert criterion_met(adv, [1, 1, 1], [(0, 0.0)], 100) is None  # too few attempts
+    assert criterion_met(adv, [1, 1, 0, 0, 1], [(0, 0.0)], 100) is None  # 2 of the last 4
+    assert "success 0.75" in criterion_met(adv, [0, 1, 1, 1, 0, 1, 1, 1, 0], [(0, 0.0)], 100)
+
+
+def test_plateau_criterion_compares_two_windows():
+    adv = Advance(plateau=PlateauCriterion(window_steps=100, min_gain=0.01, min_steps=200))
+    rising = [(s, 0.001 * s * s / 2) for s in range(0, 301, 10)]  # reward per step grows with s
+    assert criterion_met(adv, [], rising, 300) is None
+    flat = [(s, 0.5 * s) for s in range(0, 301, 10)]  # 0.5 per step throughout: no gain
+    assert criterion_met(adv, [], flat, 300).startswith("plateau")
+    assert criterion_met(adv, [], flat[:15], 140) is None  # before min_steps
+
+
+def test_episode_stats_of_an_avsn_like_episode():
+    st = EpisodeStats()
+    steps = [  # (reward, time_s, goal, timeout, nearest pedestrian m, window)
+        (1.0, 0.1, False, False, 2.0, 2),
+        (0.5, 0.2, True, False, 0.4, 2),
+        (-1.0, 0.3, False, False, 0.7, 3),
+        (0.0, 0.4, False, True, 1.0, 3),
+    ]
+    for r, t, goal, tout, d, w in steps:
+        info = {
+            "reward_terms": {"progress": r, "spin": -0.1},
+            "truth": {"time_s": t, "ped_dist_m": [d, 5.0]},
+            "events": {"goal_reached": goal, "timed_out": tout},
+        }
+        st.add(r, info, {"vis_window": w})
+    s = st.summary()
+    assert s["return"] == pytest.approx(0.5) and s["length"] == 4
+    assert s["reward/spin"] == pytest.approx(-0.4)
+    assert (s["goals"], s["timeouts"], s["success"]) == (1, 1, 0.5)
+    assert s["time_to_goal_s"] == pytest.approx(0.1)  # from the first step (0.1 s) to the goal (0.2 s)
+    assert (s["near_0.5m_steps"], s["near_0.8m_steps"], s["near_1.2m_steps"]) == (1, 1, 1)
+    assert (s["window_2"], s["window_3"], s["window_0"]) == (0.5, 0.5, 0.0)
+
+
+def tiny_curriculum(tmp_path) -> str:
+    data = {
+        "train_preset": "tiny",
+        "train": {"log_every": 10, "prefill": 16},
+        "stages": [
+            {
+                "name": "short",
+                "env": "CartPole-v1",
+                "max_steps": 40,
+                "advance": {"success": {"attempts": 1}},
+                "branch": True,
+            },
+            {
+                "name": "barto",
+                "env": "CartPole-v1",
+                "env_kwargs": {"sutton_barto_reward": True},
+                "max_steps": 60,
+                "advance": {"success": {"attempts": 1}},
+            },
+        ],
+    }
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+class StopsInStage1(CurriculumRunner):
+    """Sends itself SIGINT once stage 1 has run 20 steps (a user's Ctrl-C)."""
+
+    def _stage_done(self):
+        out = super()._stage_done()
+        if self.state.stage_index == 1 and self.trainer.env_steps - self.state.stage_start_steps >= 20:
+            os.kill(os.getpid(), signal.SIGINT)
+        return out
+
+
+def test_stages_advance_at_their_caps_and_a_stopped_run_resumes_in_its_stage(tmp_path):
+    cur = load_curriculum(tiny_curriculum(tmp_path))
+    seed_everything(0)
+    first = StopsInStage1(cur, tmp_path / "run", progress=False).run()
+    assert first["stopped"] == "SIGINT" and first["stage_index"] == 1 and not first["done"]
+    seed_everything(1)
+    again = CurriculumRunner(cur, tmp_path / "run", progress=False)
+    assert again.state.stage_index == 1 and again.trainer.env_steps == first["env_steps"]
+    assert again.trainer.tcfg.env_kwargs == {"sutton_barto_reward": True}  # the stage's environment
+    done = again.run()
+    assert done["done"] and done["env_steps"] == 100
+    stages = json.loads((tmp_path / "run" / "curriculum.json").read_text())["stages"]
+    assert [(s["name"], s["start_steps"], s["end_steps"]) for s in stages] == [
+        ("short", 0, 40),
+        ("barto", 40, 100),
+    ]
+    assert all("step cap" in s["reason"] for s in stages)  # CartPole has no goal attempts
+    assert sorted(p.name for p in (tmp_path / "run" / "policies").iterdir()) == ["0_short.pt", "1_barto.pt"]
+    lines = [json.loads(ln) for ln in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert {ln["stage"] for ln in lines if ln["env_steps"] <= 40} == {"short"}
+    assert {ln["stage"] for ln in lines if ln["env_steps"] > 40} == {"barto"}
+    progress = json.loads((tmp_path / "run" / "progress.json").read_text())
+    assert progress["done"] and progress["env_steps"] == 100 and progress["stages"] == 2
+
+
+def test_an_ablation_starts_from_a_branch_of_another_run(tmp_path):
+    cur = load_curriculum(tiny_curriculum(tmp_path))
+    seed_everything(0)
+    CurriculumRunner(cur, tmp_path / "main", progress=False).run()
+    branch = tmp_path / "main" / "branches" / "0_short"
+    assert sorted(p.name for p in branch.iterdir()) == ["checkpoint.pt", "policy.pt", "replay.npz"]
+    ablation = {
+        "train_preset": "tiny",
+        "train": {"log_every": 10, "prefill": 16},
+        "start_from": str(branch),
+        "stages": [
+            {"name": "own", "env": "CartPole-v1", "max_steps": 30, "advance": {"success": {"attempts": 1}}}
+        ],
+    }
+    path = tmp_path / "ablation.yaml"
+    path.write_text(yaml.safe_dump(ablation))
+    seed_everything(0)
+    out = CurriculumRunner(load_curriculum(path), tmp_path / "ablation", progress=False).run()
+    assert out["done"] and out["env_steps"] == 40 + 30  # continued from the branch's 40 steps
+    state = json.loads((tmp_path / "ablation" / "curriculum.json").read_text())
+    assert state["branched_from"].endswith("at env step 40")
+    assert [(s["name"], s["start_steps"], s["end_steps"]) for s in state["stages"]] == [("own", 40, 70)]
+    # the branch keeps the state of its moment, whatever both runs wrote afterwards
+    import torch
+
+    assert torch.load(branch / "checkpoint.pt", weights_only=False)["counters"]["env_steps"] == 40
+
+
+def test_start_from_a_folder_without_a_checkpoint_is_refused(tmp_path):
+    with pytest.raises(CurriculumError, match=r"start_from: .* holds no checkpoint\.pt"):
+        load_curriculum(write(tmp_path, GOOD, start_from=str(tmp_path)))

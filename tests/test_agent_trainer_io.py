@@ -1,0 +1,135 @@
+"""What a user of the trainer relies on: the progress line, the device choice, a clean stop on
+SIGINT with a checkpoint a rerun continues from, and async collection giving the sync run."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from avsn.agent.progress import RateMeter, progress_text
+from avsn.agent.trainer import TrainConfig, Trainer, resolve_device
+from avsn.checkpoint import seed_everything
+
+
+def test_progress_text_shows_counters_rates_and_return():
+    assert (
+        progress_text(12345, 1203, 24.14, 0.8, 3.214) == "env 12,345 (24.1/s) | upd 1,203 (0.80/s) | ret 3.21"
+    )
+    assert progress_text(0, 0, 0.0, 0.0, None).endswith("| ret -")
+
+
+def test_rate_meter_uses_the_last_window():
+    now = [0.0]
+    m = RateMeter(window_s=10.0, clock=lambda: now[0])
+    m.add(0, 0)
+    for t in range(1, 31):  # 5 env steps and 1 update per second
+        now[0] = float(t)
+        env_rate, upd_rate = m.add(5 * t, t)
+    assert env_rate == pytest.approx(5.0) and upd_rate == pytest.approx(1.0)
+    now[0] = 40.0  # then 10 s with nothing: the window forgets the busy past
+    env_rate, _ = m.add(150, 30)
+    assert env_rate < 5.0
+
+
+def test_device_choice():
+    assert resolve_device("cpu") == torch.device("cpu")
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="no CUDA device"):
+            resolve_device("cuda")
+    with pytest.raises(ValueError, match="expected auto, cpu or cuda"):
+        resolve_device("tpu")
+
+
+def tiny(tmp_path, **kw) -> TrainConfig:
+    base = dict(
+        env="CartPole-v1",
+        envs=2,
+        preset="tiny",
+        overrides=["opt.warmup=0"],
+        train_ratio=16.0,
+        prefill=16,
+        replay_size=1000,
+        logdir=str(tmp_path),
+        progress=False,
+        seed=3,
+        device="cpu",
+    )
+    return TrainConfig(**{**base, **kw})
+
+
+def test_explicit_cpu_device_trains_on_cpu(tmp_path):
+    tr = Trainer(tiny(tmp_path))
+    for _ in range(20):
+        tr.iterate()
+    assert tr.grad_steps > 0
+    assert {p.device.type for p in tr.agent.parameters()} == {"cpu"}
+    tr.close()
+
+
+def test_async_collection_gives_the_same_run_as_sync(tmp_path):
+    runs = {}
+    for vector in ("sync", "async"):
+        seed_everything(3)
+        tr = Trainer(tiny(tmp_path / vector, vector=vector))
+        for _ in range(30):
+            tr.iterate()
+        runs[vector] = (
+            tr.replay.data,
+            {k: v.clone() for k, v in tr.agent.state_dict().items()},
+            tr.grad_steps,
+        )
+        tr.close()
+    (ra, ma, ga), (rb, mb, gb) = runs["sync"], runs["async"]
+    assert ga == gb > 0
+    for k in ra:
+        np.testing.assert_array_equal(ra[k], rb[k], err_msg=k)
+    for k in ma:
+        assert torch.equal(ma[k], mb[k]), k
+
+
+def _train_cmd(logdir, steps):
+    return [
+        sys.executable, "-m", "avsn.train_cli", "agent", "--env", "CartPole-v1", "--preset", "tiny",
+        "--envs", "2", "--train-ratio", "16", "--prefill", "16", "--replay-size", "2000", "--log-every", "20",
+        "--steps", str(steps), "--logdir", str(logdir), "--no-progress", "--device", "cpu",
+    ]  # fmt: skip
+
+
+def test_sigint_saves_a_checkpoint_and_a_rerun_continues(tmp_path):
+    logdir = tmp_path / "run"
+    proc = subprocess.Popen(
+        _train_cmd(logdir, 100_000), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    metrics = logdir / "metrics.jsonl"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not (
+        metrics.exists() and len(metrics.read_text().splitlines()) >= 3
+    ):
+        time.sleep(0.5)
+    assert proc.poll() is None, proc.communicate()[0]
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 0, out
+    assert "stopped by SIGINT" in out and "checkpoint saved to" in out, out
+    assert "Traceback" not in out, out
+    ckpt = torch.load(logdir / "checkpoint.pt", weights_only=False)
+    stopped_at = ckpt["counters"]["env_steps"]
+    assert stopped_at >= 60 and ckpt["counters"]["grad_steps"] > 0
+    assert torch.load(logdir / "policy.pt", weights_only=True)["format"] == "avsn-dreamer-policy"
+    # the rerun resumes at the saved counters and continues to its (new) end
+    rerun = subprocess.run(
+        _train_cmd(logdir, stopped_at + 40), capture_output=True, text=True, timeout=240, env={**os.environ}
+    )
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    assert f"resumed from {logdir / 'checkpoint.pt'} at env step {stopped_at}" in rerun.stderr
+    final = torch.load(logdir / "checkpoint.pt", weights_only=False)["counters"]
+    assert final["env_steps"] >= stopped_at + 40 and final["grad_steps"] > ckpt["counters"]["grad_steps"]
+    lines = [json.loads(ln)["env_steps"] for ln in (logdir / "metrics.jsonl").read_text().splitlines()]
+    assert lines == sorted(set(lines))  # one history, no duplicated lines after the resume
