@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import dataclasses
 import logging
 import os
 import signal
@@ -20,7 +21,7 @@ from avsn.config import ConfigError, from_dict, override
 from . import manifest as mf
 from .layout import LayoutError, layout_from_dict
 from .registry import RoleKindError, resolve_role_class
-from .run_config import RunConfig, default_run_config_path, load_run_config
+from .run_config import RoleConfig, RunConfig, default_run_config_path, load_run_config
 from .shm import check_run_id, pid_alive
 
 USAGE_ERROR = 2
@@ -51,6 +52,9 @@ def _supervisor_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a run-config key, e.g. --set lockstep_tick_limit=100")  # fmt: skip
     s.add_argument("--no-live", action="store_true", help="plain snapshots instead of the live table")
+    s.add_argument("--record", metavar="PATH.mcap", help="record the run to an MCAP file (docs/record.md)")
+    s.add_argument("--record-blocks", metavar="B1,B2", help="blocks to record (default: what a replay needs)")
+    s.add_argument("--web", metavar="HOST:PORT", help="serve the live web view, e.g. 127.0.0.1:8080")
     s.add_argument("-v", "--verbose", action="store_true")
     st = sub.add_parser("status", help="print the status table of a live run")
     st.add_argument("--run-id")
@@ -93,6 +97,10 @@ def _cmd_start(args) -> int:
             config = override(config, args.overrides)
     except ConfigError as e:
         return _fail("avsn-supervisor", f"bad run config: {e}")
+    try:
+        config = with_watch_roles(config, args.record, args.record_blocks, args.web)
+    except ValueError as e:
+        return _fail("avsn-supervisor", str(e))
     _setup_logging(
         "supervisor",
         logging.DEBUG
@@ -114,6 +122,29 @@ def _cmd_start(args) -> int:
     except UsageError as e:
         return _fail("avsn-supervisor", str(e))
     return sup.run()
+
+
+# roles of the composing layer avsn.record / avsn.web, named by import path (runtime never imports them)
+RECORDER_KIND = "avsn.record.recorder:RecorderRole"
+WEB_KIND = "avsn.web.role:WebRole"
+
+
+def with_watch_roles(config: RunConfig, record: str | None, record_blocks: str | None, web: str | None):
+    """The run config plus a recorder and/or a web-view role (``--record``, ``--web``)."""
+    extra = []
+    if record_blocks and not record:
+        raise ValueError("--record-blocks needs --record PATH")
+    if record:
+        blocks = [b.strip() for b in record_blocks.split(",") if b.strip()] if record_blocks else []
+        extra.append(RoleConfig("recorder", RECORDER_KIND, rate_hz=200, heartbeat_s=0.5,
+                                params={"path": record, "blocks": blocks}))  # fmt: skip
+    if web:
+        host, sep, port = web.rpartition(":")
+        if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(f"--web: expected HOST:PORT (e.g. 127.0.0.1:8080), got {web!r}")
+        extra.append(RoleConfig("web", WEB_KIND, rate_hz=10, heartbeat_s=0.5,
+                                params={"host": host or "127.0.0.1", "port": int(port)}))  # fmt: skip
+    return dataclasses.replace(config, roles=[*config.roles, *extra]) if extra else config
 
 
 def _cmd_status(args) -> int:
