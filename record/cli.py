@@ -6,6 +6,7 @@ Exit codes: 0 done, 1 a run failed, 2 bad input (no such file, not a recording, 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 import threading
@@ -69,7 +70,9 @@ def record_main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("export", help="one image channel to PNG frames (a folder) or a video (.mp4/.avi)",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)  # fmt: skip
     e.add_argument("path")
-    e.add_argument("--channel", required=True, help="a viewer topic (/camera/fisheye) or a block (camera_raw)")
+    e.add_argument(
+        "--channel", required=True, help="a viewer topic (/camera/fisheye) or a block (camera_raw)"
+    )
     e.add_argument("--field", help="the block field to export (default: its first image-like field)")
     e.add_argument("--out", required=True, help="a folder for PNGs, or a .mp4 / .avi file")
     e.add_argument("--fps", type=float, default=10.0, help="video frame rate")
@@ -109,13 +112,14 @@ def replay_config(rec: Recording, clock: str | None, from_s: float, to_s: float 
         if r.name in replaced:
             params = {"path": str(rec.path), "from_s": from_s, "to_s": to_s}
             # realtime: the role polls at 200 Hz and publishes each frame when its recorded time is due
-            r = RoleConfig(r.name, REPLAY_KIND, rate_hz=200, heartbeat_s=0.5, startup_timeout_s=120, params=params)
+            r = RoleConfig(
+                r.name, REPLAY_KIND, rate_hz=200, heartbeat_s=0.5, startup_timeout_s=120, params=params
+            )
         roles.append(r)
-    config = override(
-        RunConfig(roles=roles, clock=config.clock, lockstep_tick_limit=-1, layout=config.layout, blocks=config.blocks,
-                  restart=config.restart, status_interval_s=config.status_interval_s),
-        [f"clock={clock}"] if clock else [],
-    )  # fmt: skip
+    # the replay ends with the recording: no tick limit of the recorded run
+    config = dataclasses.replace(config, roles=roles, lockstep_tick_limit=-1)
+    if clock:
+        config = override(config, [f"clock={clock}"])
     return config
 
 

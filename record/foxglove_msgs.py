@@ -167,7 +167,9 @@ def _world_truth(s: Captured, stamp_ns: int) -> list[tuple[str, Message]]:
         )
     gx, gy = (float(v) for v in s.fields["goal_xy"])
     goal = CylinderPrimitive_pb2.CylinderPrimitive(
-        pose=_pose(gx, gy, 0.05), size=Vector3_pb2.Vector3(x=0.6, y=0.6, z=0.1), color=_color(0.1, 0.8, 0.2, 0.8)
+        pose=_pose(gx, gy, 0.05),
+        size=Vector3_pb2.Vector3(x=0.6, y=0.6, z=0.1),
+        color=_color(0.1, 0.8, 0.2, 0.8),
     )
     entities.append(SceneEntity_pb2.SceneEntity(timestamp=_stamp(stamp_ns), frame_id=WORLD, id="goal",
                                                 cylinders=[goal]))  # fmt: skip

@@ -163,7 +163,9 @@ class Recording:
             block = envelope.block_of_topic(ch.topic)
             if block is None or (wanted is not None and block not in wanted):
                 continue
-            if (start_ns is not None and msg.log_time < start_ns) or (end_ns is not None and msg.log_time > end_ns):
+            if (start_ns is not None and msg.log_time < start_ns) or (
+                end_ns is not None and msg.log_time > end_ns
+            ):
                 continue
             if ch.id not in declared:
                 declared[ch.id] = envelope.fields_of_metadata(dict(ch.metadata))

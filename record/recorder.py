@@ -33,9 +33,8 @@ from .foxglove_msgs import viewer_messages
 from .mcap_file import COMPRESSION, RecordingWriter
 
 # every block a replay in place of sim needs, plus what the policy saw and did
-DEFAULT_BLOCKS = (
-    "camera_raw", "robot_state", "lidar_scan", "world_truth", "r1_observation", "r1_action", "attention_heatmap",
-)  # fmt: skip
+DEFAULT_BLOCKS = ("camera_raw", "robot_state", "lidar_scan", "world_truth",
+                  "r1_observation", "r1_action", "attention_heatmap")  # fmt: skip
 _STOP = object()
 
 

@@ -25,8 +25,8 @@ import threading
 import time
 from collections.abc import Iterator
 
-from avsn.runtime.layout import layout_from_dict
 from avsn.runtime import manifest as mf
+from avsn.runtime.layout import layout_from_dict
 from avsn.runtime.role import RUNNING, WAITING, Role
 
 from .blocks_io import Captured, attach, read_latest, write_snapshot

@@ -31,7 +31,9 @@ def random_fields(spec, rng) -> dict[str, np.ndarray]:
             info = np.iinfo(f.dtype)
             a = rng.integers(info.min, info.max, size=f.shape, dtype=f.dtype, endpoint=True)
         else:  # every bit pattern of the float type, NaNs and infinities included
-            raw = rng.integers(0, 256, size=int(np.prod(f.shape, dtype=np.int64)) * f.dtype.itemsize, dtype=np.uint8)
+            raw = rng.integers(
+                0, 256, size=int(np.prod(f.shape, dtype=np.int64)) * f.dtype.itemsize, dtype=np.uint8
+            )
             a = raw.view(f.dtype).reshape(f.shape)
         out[f.name] = np.asarray(a, dtype=f.dtype)
     return out

@@ -7,13 +7,13 @@ from __future__ import annotations
 import math
 
 import cv2
+import foxglove_schemas_protobuf
 import numpy as np
 import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, unknown_fields
 from mcap.reader import make_reader
 from record_helpers import pipeline_snapshot
 
-import foxglove_schemas_protobuf
 from avsn.record.foxglove_msgs import CONVERTERS, TOPIC_SCHEMAS, viewer_messages
 from avsn.record.mcap_file import RecordingWriter
 from avsn.record.views import window_outlines_px
@@ -71,10 +71,12 @@ def test_messages_validate_against_foxglove_schemas(recorded):
         for cls in (package_cls, file_cls):
             msg = cls.FromString(message.data)
             assert msg.IsInitialized()
-            assert len(unknown_fields.UnknownFieldSet(msg)) == 0, f"{channel.topic}: fields outside {schema.name}"
-            assert msg.SerializeToString(deterministic=True) == package_cls.FromString(message.data).SerializeToString(
-                deterministic=True
+            assert len(unknown_fields.UnknownFieldSet(msg)) == 0, (
+                f"{channel.topic}: fields outside {schema.name}"
             )
+            assert msg.SerializeToString(deterministic=True) == package_cls.FromString(
+                message.data
+            ).SerializeToString(deterministic=True)
 
 
 def _decoded(messages, topic):

@@ -65,11 +65,15 @@ def test_killed_recorder_leaves_a_readable_file(tmp_path, monkeypatch):
     try:
         run.wait_manifest()
         # > 2 MiB on disk: at least one complete chunk (1 MiB) and a chunk in progress
-        run.wait_for(lambda: path.is_file() and path.stat().st_size > 2 << 20, timeout=30, what="2 MiB recorded")
+        run.wait_for(
+            lambda: path.is_file() and path.stat().st_size > 2 << 20, timeout=30, what="2 MiB recorded"
+        )
         pid = run.role_pids()["recorder"]
         os.kill(pid, signal.SIGKILL)
         part1 = tmp_path / "bench.part1.mcap"
-        run.wait_for(lambda: part1.is_file() and part1.stat().st_size > 1 << 20, timeout=30, what="the restart")
+        run.wait_for(
+            lambda: part1.is_file() and part1.stat().st_size > 1 << 20, timeout=30, what="the restart"
+        )
     finally:
         run.cleanup()
     n, cut = _stream_messages(path)
