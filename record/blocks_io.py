@@ -59,6 +59,7 @@ class Poller:
         self.last_seq = 0
         self.seen = 0
         self.dropped = 0
+        self.before_first = 0  # publishes before this poller's first snapshot (it started late)
         self.torn = 0
 
     def has_new(self) -> bool:
@@ -74,7 +75,10 @@ class Poller:
             return None
         if snap.seq <= self.last_seq:
             return None
-        self.dropped += snap.seq - self.last_seq - 1
+        if self.last_seq == 0:
+            self.before_first = snap.seq - 1
+        else:
+            self.dropped += snap.seq - self.last_seq - 1
         self.last_seq = snap.seq
         self.seen += 1
         return _captured(self.name, snap)

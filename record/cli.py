@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import logging
 import sys
 import threading
@@ -33,8 +34,8 @@ def info_text(rec: Recording) -> str:
     run = rec.metadata.get("avsn.run", {})
     if run:
         lines.append(f"run {run.get('run_id')}  clock {run.get('clock')}  started {run.get('started_utc')}")
-    firsts = [c.first_ns for c in rec.channels.values() if c.first_ns is not None]
-    lasts = [c.last_ns for c in rec.channels.values() if c.last_ns is not None]
+    timed = [c for c in rec.channels.values() if c.first_ns is not None and c.topic != RECORDER_TOPIC]
+    firsts, lasts = [c.first_ns for c in timed], [c.last_ns for c in timed]
     duration = (max(lasts) - min(firsts)) * 1e-9 if firsts else 0.0
     lines.append(f"duration {duration:.2f} s, {sum(c.count for c in rec.channels.values())} messages")
     lines.append(f"{'TOPIC':32} {'ENCODING':9} {'SCHEMA':26} {'COUNT':>7} {'RATE_HZ':>8}")
@@ -46,17 +47,17 @@ def info_text(rec: Recording) -> str:
     if summary is None:  # cut short: the last periodic status the recorder wrote
         for ch, msg in rec.records():
             if ch.topic == RECORDER_TOPIC:
-                import json
-
                 summary = json.loads(msg.data)
         source = "last /avsn/recorder status (the recording was not closed)"
     else:
         source = "avsn.recording"
     if summary:
         drops = {k: v for k, v in summary["dropped"].items() if v}
+        early = {k: v for k, v in summary.get("before_start", {}).items() if v}
         lines.append(
             f"drops ({source}): {sum(drops.values())} unseen snapshots {drops or ''}, "
             f"{summary['queue_dropped']} dropped by a full writer queue"
+            + (f"; published before the recorder started: {early}" if early else "")
         )
     return "\n".join(lines)
 

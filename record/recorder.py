@@ -5,7 +5,8 @@ its ``rate_hz`` (default 200 Hz, far above the blocks' 10 Hz), copies new snapsh
 them to a writer thread that encodes the exact channel, converts the viewer channels and writes
 the file, so the polling never waits on disk or on JPEG encoding. What it cannot keep is counted:
 ``dropped`` (publish numbers it never saw, because a block was written again before it looked)
-and ``queue_dropped`` (snapshots it saw but the writer thread had no room for). Both are logged,
+and ``queue_dropped`` (snapshots it saw but the writer thread had no room for); publishes before
+its first look at a block (it started after the block's writer) are ``before_start``. Both are logged,
 repeated on ``/avsn/recorder`` every second and stored in the file's ``avsn.recording`` metadata.
 
 Run config entry (what ``avsn-supervisor start --record PATH`` adds)::
@@ -130,6 +131,7 @@ class RecorderRole(Role):
         return {
             "written": dict(self.writer.written),
             "dropped": {p.name: p.dropped for p in self.pollers},
+            "before_start": {p.name: p.before_first for p in self.pollers},
             "queue_dropped": self.queue_dropped,
         }
 
@@ -169,8 +171,8 @@ class RecorderRole(Role):
         self.writer.finish(counts)
         lost = sum(counts["dropped"].values()) + counts["queue_dropped"]
         (self.log.warning if lost else self.log.info)(
-            "recording %s closed: written %s, dropped %s, queue dropped %d",
-            self.path, counts["written"], counts["dropped"], counts["queue_dropped"],
+            "recording %s closed: written %s, dropped %s, queue dropped %d, before start %s",
+            self.path, counts["written"], counts["dropped"], counts["queue_dropped"], counts["before_start"],
         )  # fmt: skip
         for p in self.pollers:
             p.close()

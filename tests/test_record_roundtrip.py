@@ -86,8 +86,9 @@ def test_poller_counts_snapshots_it_never_saw(run_id):
     p = Poller(Block.attach(spec, run_id))
     try:
         fields = random_fields(spec, np.random.default_rng(2))
+        w.write(fields, frame_id=-1)
         w.write(fields, frame_id=0)
-        assert p.poll().frame_id == 0 and p.dropped == 0
+        assert p.poll().frame_id == 0 and p.dropped == 0 and p.before_first == 1
         assert p.poll() is None  # nothing new
         for k in range(1, 6):
             w.write(fields, frame_id=k)
