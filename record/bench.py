@@ -62,8 +62,12 @@ def _attach(m: dict, block: str, timeout_s: float = 30.0):
 
 
 def _cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        parts = f.read().rsplit(")", 1)[1].split()
+    """utime + stime of a process, s (nan once it is gone: a restarted role)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            parts = f.read().rsplit(")", 1)[1].split()
+    except FileNotFoundError:
+        return float("nan")
     return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
 
 
@@ -128,8 +132,9 @@ def measure_run(tag: str, extra: list[str], warmup_s: float, window_s: float, cl
         cpu = {n: (_cpu_s(p) - cpu0[n]) / dt * 100 for n, p in role_pid.items() if n in cpu0}
         control.close()
         poller.close()
+        restarts = {n: int(control.read().data["role_restarts"][r["index"]]) for n, r in pids.items()}
         return {
-            "tag": tag, "clock": clock, "sim_frames_per_s": sim_frames / dt,
+            "tag": tag, "restarts": restarts, "clock": clock, "sim_frames_per_s": sim_frames / dt,
             "answered_per_s": len(answered) / dt,
             "latency_p50_ms": float(np.percentile(lat, 50)) if lat else None,
             "latency_p99_ms": float(np.percentile(lat, 99)) if lat else None,

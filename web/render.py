@@ -26,7 +26,7 @@ def jpeg(rgb: np.ndarray, quality: int = 75) -> bytes:
 def fisheye_with_windows(rgb: np.ndarray, selected: int, size_px: int = 320) -> np.ndarray:
     """The fisheye frame scaled to ``size_px``, the five windows outlined, the selected one bold."""
     scale = size_px / rgb.shape[1]
-    img = cv2.resize(rgb, (size_px, size_px), interpolation=cv2.INTER_AREA)
+    img = cv2.resize(rgb, (size_px, size_px), interpolation=cv2.INTER_LINEAR)
     for i, outline in enumerate(window_outlines_px()):
         if i == selected:
             continue
@@ -86,9 +86,12 @@ def top_down_map(
         gy = int(MAP_PX / 2 - (math.floor(cy / 2) * 2 + k - cy) * px_per_m)
         cv2.line(img, (gx, 0), (gx, MAP_PX), (40, 40, 40), 1)
         cv2.line(img, (0, gy), (MAP_PX, gy), (40, 40, 40), 1)
-    if lidar_m is not None and pose is not None:
-        for u, v in to_px(lidar_points_world(lidar_m, pose)):
-            cv2.circle(img, (int(u), int(v)), 1, (120, 200, 255), -1)
+    if lidar_m is not None and pose is not None:  # 2x2 px dots, set directly (306 of them)
+        uv = to_px(lidar_points_world(lidar_m, pose))
+        uv = uv[(uv[:, 0] >= 0) & (uv[:, 0] < MAP_PX - 1) & (uv[:, 1] >= 0) & (uv[:, 1] < MAP_PX - 1)]
+        for du in (0, 1):
+            for dv in (0, 1):
+                img[uv[:, 1] + dv, uv[:, 0] + du] = (120, 200, 255)
     for trail in trails:
         if len(trail) > 1:
             cv2.polylines(img, [to_px(trail).reshape(-1, 1, 2)], False, (150, 60, 60), 1, cv2.LINE_AA)

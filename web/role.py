@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from avsn.record.blocks_io import BlockError, Captured, attach, read_latest
+from avsn.record.blocks_io import BlockError, Captured, Poller, attach
 from avsn.runtime import manifest as mf
 from avsn.runtime.role import Role
 from avsn.runtime.status_view import StatusView
@@ -55,31 +55,39 @@ class WebRole(Role):
         if not 1 <= params.jpeg_quality <= 100:
             raise WebRoleError(f"web: jpeg_quality must be in 1..100, got {params.jpeg_quality}")
         self.view_blocks = [b for b in VIEW_BLOCKS if b in ctx.layout.blocks]
-        self.handles = {}
+        if "fisheye_frame" in self.view_blocks and "camera_raw" in self.view_blocks:
+            self.view_blocks.remove("camera_raw")  # the same picture: copy one 3 MB block, not two
+        self.pollers: dict[str, Poller] = {}
+        self.snaps: dict[str, Captured] = {}  # the newest valid snapshot of each block
+        self._images: dict[str, tuple[int, str]] = {}  # image key -> (source seq, base64 JPEG)
         self.trails: dict[int, collections.deque] = {}
         self._prev_goal_dist: float | None = None
         self._goals_reached: int | None = None
+        self._last_reward: dict | None = None
         self.updates = 0
 
     def setup(self) -> None:
         for b in self.view_blocks:
-            self.handles[b] = attach(self.ctx.layout.blocks[b], self.ctx.run_id)
+            self.pollers[b] = Poller(attach(self.ctx.layout.blocks[b], self.ctx.run_id))
         roles = mf.read_manifest(self.ctx.run_id)["roles"]
         self.status = StatusView(self.ctx.run_id, self.ctx.layout, roles)
         self.server = WebServer(self.params.host, self.params.port)
         self.server.start()
         self.log.info("web view on http://%s:%d/", self.params.host, self.params.port)
 
-    def _latest(self) -> dict[str, Captured]:
-        out = {}
-        for name, h in self.handles.items():
+    def _latest(self) -> tuple[dict[str, Captured], set[str]]:
+        """The newest valid snapshot of each block, and which blocks had a new one (only those
+        are copied out: a block that did not change costs one counter load)."""
+        new = set()
+        for name, p in self.pollers.items():
             try:
-                snap = read_latest(h)
+                snap = p.poll()
             except BlockError:
                 snap = None
             if snap is not None and snap.valid:
-                out[name] = snap
-        return out
+                self.snaps[name] = snap
+                new.add(name)
+        return self.snaps, new
 
     def _update_trails(self, truth: Captured | None) -> None:
         if truth is None:
@@ -106,12 +114,14 @@ class WebRole(Role):
             goal_reached=self._goals_reached is not None and reached > self._goals_reached,
         )  # fmt: skip
         self._prev_goal_dist, self._goals_reached = dist_m, reached
-        return terms.as_dict()
+        self._last_reward = terms.as_dict()
+        return self._last_reward
 
     def step(self, inputs) -> None:
-        s = self._latest()
-        self._update_trails(s.get("world_truth"))
-        reward = self._reward(s)
+        s, new = self._latest()
+        if "world_truth" in new:
+            self._update_trails(s.get("world_truth"))
+        reward = self._reward(s) if new & {"robot_state", "world_truth"} else self._last_reward
         if not self.server.clients:
             return  # nobody watching: draw nothing
         self.server.publish(json.dumps(self.payload(s, reward)))
@@ -121,34 +131,41 @@ class WebRole(Role):
         q = self.params.jpeg_quality
         images: dict[str, str] = {}
 
-        def put(key: str, rgb: np.ndarray) -> None:
-            images[key] = base64.b64encode(render.jpeg(rgb, q)).decode("ascii")
+        def put(key: str, source: tuple[int, ...], draw) -> None:
+            """Encode ``draw()`` unless its sources (snapshot numbers) are the ones already shown."""
+            cached = self._images.get(key)
+            if cached is None or cached[0] != source:
+                cached = (source, base64.b64encode(render.jpeg(draw(), q)).decode("ascii"))
+                self._images[key] = cached
+            images[key] = cached[1]
 
         action, obs = s.get("r1_action"), s.get("r1_observation")
         selected = int(action.fields["vis_window"]) if action is not None else (
             int(obs.fields["vis_window"]) if obs is not None else 2)  # fmt: skip
         frame = s.get("fisheye_frame") or s.get("camera_raw")
         if frame is not None:
-            rgb = frame.fields["rgb"]
-            put("fisheye", render.fisheye_with_windows(rgb, selected, self.params.fisheye_px))
-            put("window", render.selected_window(rgb, selected))
+            rgb, key = frame.fields["rgb"], (frame.seq, selected)
+            put("fisheye", key, lambda: render.fisheye_with_windows(rgb, selected, self.params.fisheye_px))
+            put("window", key, lambda: render.selected_window(rgb, selected))
         if obs is not None:
             for c in range(3):
-                put(f"fused{c}", render.channel(obs.fields["fused_image"], c))
+                put(f"fused{c}", (obs.seq,), lambda c=c: render.channel(obs.fields["fused_image"], c))
         if "attention_heatmap" in s:
-            put("heatmap", render.heatmap(s["attention_heatmap"].fields["heatmap"]))
+            heat = s["attention_heatmap"]
+            put("heatmap", (heat.seq,), lambda: render.heatmap(heat.fields["heatmap"]))
         state, truth, lidar = s.get("robot_state"), s.get("world_truth"), s.get("lidar_scan")
-        peds = (
-            truth.fields["ped_xy"][: int(truth.fields["ped_count"])]
-            if truth is not None
-            else np.zeros((0, 2))
-        )
-        put("map", render.top_down_map(
-            state.fields["pose"] if state is not None else None,
-            state.fields["goal_xy"] if state is not None else None,
-            peds, [np.array(t) for t in self.trails.values()],
-            lidar.fields["ranges_m"] if lidar is not None else None,
-        ))  # fmt: skip
+        peds = np.zeros((0, 2)) if truth is None else truth.fields["ped_xy"][: int(truth.fields["ped_count"])]
+
+        def draw_map() -> np.ndarray:
+            return render.top_down_map(
+                None if state is None else state.fields["pose"],
+                None if state is None else state.fields["goal_xy"],
+                peds,
+                [np.array(t) for t in self.trails.values()],
+                None if lidar is None else lidar.fields["ranges_m"],
+            )
+
+        put("map", tuple(0 if x is None else x.seq for x in (state, truth, lidar)), draw_map)
         meta = {b: {"frame_id": v.frame_id, "age_ms": (time.monotonic_ns() - v.capture_ns) * 1e-6}
                 for b, v in s.items()}  # fmt: skip
         return {
@@ -168,5 +185,5 @@ class WebRole(Role):
             server.stop()
         if getattr(self, "status", None) is not None:
             self.status.close()
-        for h in self.handles.values():
-            h.close()
+        for p in self.pollers.values():
+            p.close()
