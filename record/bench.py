@@ -31,7 +31,7 @@ import numpy as np
 from avsn.runtime import manifest as mf
 from avsn.runtime.layout import layout_from_dict
 
-from .blocks_io import BlockError, Poller, attach
+from .blocks_io import BlockError, Poller, attach, publish_count, read_latest
 
 CLI = [sys.executable, "-m", "avsn.runtime.cli", "supervisor", "start", "--no-live"]
 REPLAY = "import sys; from avsn.record.cli import replay_main; sys.exit(replay_main())"
@@ -105,7 +105,7 @@ def measure_run(tag: str, extra: list[str], warmup_s: float, window_s: float, cl
         m = _wait_manifest(run_id, proc)
         poller = Poller(_attach(m, "r1_action"))
         deadline = time.monotonic() + 180
-        while poller.block.publish_count < 3 and time.monotonic() < deadline:
+        while publish_count(poller.block) < 3 and time.monotonic() < deadline:
             time.sleep(0.05)
         viewer = None
         if web_port is not None:
@@ -114,12 +114,12 @@ def measure_run(tag: str, extra: list[str], warmup_s: float, window_s: float, cl
         time.sleep(warmup_s)
         pids = {r["name"]: r for r in mf.read_manifest(run_id)["roles"]}
         control = _attach(m, "control")
-        snap = control.read()
-        role_pid = {n: int(snap.data["role_pid"][r["index"]]) for n, r in pids.items()}
+        role_pids = read_latest(control).fields["role_pid"]
+        role_pid = {n: int(role_pids[r["index"]]) for n, r in pids.items()}
         cpu0 = {n: _cpu_s(p) for n, p in role_pid.items() if p}
         camera = _attach(m, "camera_raw")
         lat, answered, t0 = [], set(), time.monotonic()
-        c0, v0 = camera.publish_count, viewed[0]
+        c0, v0 = publish_count(camera), viewed[0]
         while time.monotonic() - t0 < window_s:
             s = poller.poll()
             if s is not None and int(s.fields["stop_reason"]) == 0:  # an answer to a fresh observation
@@ -127,12 +127,13 @@ def measure_run(tag: str, extra: list[str], warmup_s: float, window_s: float, cl
                 answered.add(s.frame_id)
             time.sleep(0.0005)
         dt = time.monotonic() - t0
-        sim_frames = camera.publish_count - c0
+        sim_frames = publish_count(camera) - c0
         camera.close()
         cpu = {n: (_cpu_s(p) - cpu0[n]) / dt * 100 for n, p in role_pid.items() if n in cpu0}
+        restarts = read_latest(control).fields["role_restarts"]
+        restarts = {n: int(restarts[r["index"]]) for n, r in pids.items()}
         control.close()
         poller.close()
-        restarts = {n: int(control.read().data["role_restarts"][r["index"]]) for n, r in pids.items()}
         return {
             "tag": tag, "restarts": restarts, "clock": clock, "sim_frames_per_s": sim_frames / dt,
             "answered_per_s": len(answered) / dt,
@@ -155,15 +156,15 @@ def _answer_rate(run_id: str, proc: subprocess.Popen, frames: int) -> float:
     action = _attach(m, "r1_action")
     first = None
     try:
-        while action.publish_count < frames:
-            if first is None and action.publish_count:
-                first = (action.publish_count, time.monotonic())
+        while publish_count(action) < frames:
+            if first is None and publish_count(action):
+                first = (publish_count(action), time.monotonic())
             if proc.poll() is not None:
                 raise RuntimeError(
-                    f"{run_id} exited with {proc.returncode} after {action.publish_count} frames"
+                    f"{run_id} exited with {proc.returncode} after {publish_count(action)} frames"
                 )
             time.sleep(0.0005)
-        return (action.publish_count - first[0]) / (time.monotonic() - first[1])
+        return (publish_count(action) - first[0]) / (time.monotonic() - first[1])
     finally:
         action.close()
 

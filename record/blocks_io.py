@@ -14,7 +14,10 @@ import numpy as np
 from avsn.runtime.block import Block, BlockError, Snapshot
 from avsn.runtime.layout import BlockSpec
 
-__all__ = ["BlockError", "Captured", "Poller", "attach", "read_latest", "write_snapshot"]
+__all__ = [
+    "BlockError", "Captured", "Poller", "attach", "latest_frame_id", "publish_count", "read_latest",
+    "write_snapshot",
+]  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,6 +36,16 @@ class Captured:
 def attach(spec: BlockSpec, run_id: str) -> Block:
     """A read handle on a live block (``BlockMissing`` / ``BlockMismatch`` from the runtime)."""
     return Block.attach(spec, run_id)
+
+
+def publish_count(block: Block) -> int:
+    """How many snapshots the block's writer has published so far."""
+    return block.publish_count
+
+
+def latest_frame_id(block: Block) -> int | None:
+    """The frame_id of the latest snapshot (header only, no copy), or None if never written."""
+    return block.latest_meta()[2] if block.publish_count else None
 
 
 def _captured(name: str, snap: Snapshot) -> Captured:

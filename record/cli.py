@@ -99,6 +99,8 @@ def replay_config(rec: Recording, clock: str | None, from_s: float, to_s: float 
     from avsn.runtime.run_config import RoleConfig, RunConfig
 
     info = rec.run_info()
+    if "config" not in info or "layout" not in info:
+        raise RecordingError(f"{rec.path}: its avsn.run metadata has no run config and layout to replay")
     config = from_dict(RunConfig, info["config"], source=f"{rec.path} (avsn.run)")
     replaced = {"sim", "frame_acquisition"} if frames else {"sim"}
     names = {r.name for r in config.roles}
@@ -106,6 +108,15 @@ def replay_config(rec: Recording, clock: str | None, from_s: float, to_s: float 
         raise RecordingError(f"{rec.path}: the recorded run has no sim role to replay")
     if frames and "frame_acquisition" not in names:
         raise RecordingError(f"{rec.path}: --frames, but the recorded run has no frame_acquisition role")
+    recorded = set(info.get("blocks", []))
+    writers = {b: spec["writer"] for b, spec in info["layout"].get("blocks", {}).items()}
+    needed = sorted(b for b, w in writers.items() if w in replaced and not b.startswith("status_"))
+    missing = [b for b in needed if b not in recorded]
+    if missing:
+        raise RecordingError(
+            f"{rec.path}: replaying {', '.join(sorted(replaced))} needs the blocks {', '.join(needed)}; "
+            f"the recording lacks {', '.join(missing)} (record them with --record-blocks)"
+        )
     roles = []
     for r in config.roles:
         if r.kind in (RECORDER_KIND, WEB_KIND):
@@ -138,23 +149,35 @@ def last_frame(rec: Recording, from_s: float, to_s: float | None) -> int:
     return last
 
 
-def _stop_when_answered(sup, block: str, frame_id: int, grace_s: float) -> None:
-    from avsn.runtime.layout import load_layout
+def _stop_when_answered(sup, frame_id: int, grace_s: float, answer_wait_s: float = 3.0) -> None:
+    """Stop the run once the replay has published ``frame_id`` and rl has answered it (or, in a
+    realtime run where rl may skip a frame, ``answer_wait_s`` after it was published)."""
+    from .blocks_io import BlockError, attach, latest_frame_id
 
-    from .blocks_io import BlockError, attach
+    def handle(block):
+        while True:
+            try:
+                return attach(sup.layout.blocks[block], sup.run_id)
+            except BlockError:
+                time.sleep(0.1)
 
-    spec = sup.layout.blocks[block] if hasattr(sup, "layout") else load_layout().blocks[block]
-    handle = None
-    while handle is None:
-        try:
-            handle = attach(spec, sup.run_id)
-        except BlockError:
-            time.sleep(0.1)
-    while not (handle.publish_count and handle.latest_meta()[2] >= frame_id):
+    def reached(h) -> bool:
+        latest = latest_frame_id(h)
+        return latest is not None and latest >= frame_id
+
+    state = handle("robot_state")
+    answer = handle("r1_action") if "r1_action" in sup.layout.blocks else None
+    while not reached(state):
         time.sleep(0.02)
+    deadline = time.monotonic() + answer_wait_s
+    while answer is not None and not reached(answer) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    answered = answer is not None and reached(answer)
     time.sleep(grace_s)
-    sup.request_stop(f"replay finished (frame {frame_id} answered)")
-    handle.close()
+    sup.request_stop(f"replay finished (frame {frame_id} {'answered' if answered else 'published'})")
+    for h in (state, answer):
+        if h is not None:
+            h.close()
 
 
 def replay_main(argv: list[str] | None = None) -> int:
@@ -192,7 +215,7 @@ def replay_main(argv: list[str] | None = None) -> int:
         sup.prepare()
     except UsageError as e:
         return _fail("avsn-replay", str(e))
-    answer = "r1_action" if "r1_action" in sup.layout.blocks else "robot_state"
     grace = 0.5 if args.record else 0.2  # the recorder's last poll
-    threading.Thread(target=_stop_when_answered, args=(sup, answer, final, grace), daemon=True).start()
+    answer_wait = 30.0 if config.clock == "lockstep" else 3.0
+    threading.Thread(target=_stop_when_answered, args=(sup, final, grace, answer_wait), daemon=True).start()
     return sup.run()

@@ -166,7 +166,12 @@ class RecorderRole(Role):
         if self._error is None:
             self.step({})  # what was published since the last poll
         self._queue.put(_STOP)
-        self._thread.join(timeout=max(1.0, self.ctx.config.stop_timeout_s - 0.5))
+        # the backlog is written out first; the supervisor's stop timeout bounds the wait
+        self._thread.join(timeout=max(1.0, self.ctx.config.stop_timeout_s - 1.0))
+        if self._thread.is_alive():
+            self.log.warning("writer thread still busy at stop: %s keeps its complete chunks, no summary",
+                             self.path)  # fmt: skip
+            return
         counts = self.counts()
         self.writer.finish(counts)
         lost = sum(counts["dropped"].values()) + counts["queue_dropped"]

@@ -136,7 +136,7 @@ def with_watch_roles(config: RunConfig, record: str | None, record_blocks: str |
         raise ValueError("--record-blocks needs --record PATH")
     if record:
         blocks = [b.strip() for b in record_blocks.split(",") if b.strip()] if record_blocks else []
-        extra.append(RoleConfig("recorder", RECORDER_KIND, rate_hz=200, heartbeat_s=0.5,
+        extra.append(RoleConfig("recorder", RECORDER_KIND, rate_hz=200, heartbeat_s=0.5, stop_timeout_s=10,
                                 params={"path": record, "blocks": blocks}))  # fmt: skip
     if web:
         host, sep, port = web.rpartition(":")

@@ -70,6 +70,13 @@ def test_export_viewer_channel_to_video(recording, tmp_path):
     assert n == FRAMES
 
 
+def test_replay_refuses_a_recording_it_cannot_replay(recording, capsys):
+    from avsn.record.cli import replay_main
+
+    assert replay_main([str(recording)]) == 2
+    assert "no run config" in capsys.readouterr().err
+
+
 def test_bad_input_exits_2(tmp_path, capsys):
     assert record_main(["info", str(tmp_path / "missing.mcap")]) == 2
     assert "no such file" in capsys.readouterr().err
