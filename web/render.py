@@ -16,8 +16,10 @@ OTHER = (170, 170, 170)
 MAP_PX = 360
 
 
-def jpeg(rgb: np.ndarray, quality: int = 75) -> bytes:
-    ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+def jpeg(img: np.ndarray, quality: int = 75) -> bytes:
+    """JPEG of an RGB [H,W,3] or grey [H,W] picture (grey is encoded as one channel: cheaper)."""
+    bgr = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
+    ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:
         raise ValueError("JPEG encoding failed")
     return buf.tobytes()
@@ -50,16 +52,23 @@ def selected_window(rgb: np.ndarray, selected: int) -> np.ndarray:
 
 
 def channel(img: np.ndarray, c: int, scale: int = 2) -> np.ndarray:
-    """Channel ``c`` of the fused image as a grey RGB picture, enlarged (nearest: keep the pixels)."""
+    """Channel ``c`` of the fused image as a grey picture, enlarged (nearest: keep the pixels)."""
     g = np.ascontiguousarray(img[..., c])
-    g = cv2.resize(g, (g.shape[1] * scale, g.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
-    return np.repeat(g[..., None], 3, axis=2)
+    return cv2.resize(g, (g.shape[1] * scale, g.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
+
+
+@functools.lru_cache(maxsize=1)
+def _inferno() -> np.ndarray:
+    """The 256-entry RGB table of cv2's inferno colour map [256,3]."""
+    ramp = np.arange(256, dtype=np.uint8).reshape(256, 1)
+    return cv2.cvtColor(cv2.applyColorMap(ramp, cv2.COLORMAP_INFERNO), cv2.COLOR_BGR2RGB).reshape(256, 3)
 
 
 def heatmap(heat: np.ndarray, scale: int = 2) -> np.ndarray:
+    """A [0,1] heatmap in the inferno colour map, enlarged (nearest)."""
     u8 = (np.clip(np.nan_to_num(heat), 0.0, 1.0) * 255).astype(np.uint8)
     u8 = cv2.resize(u8, (u8.shape[1] * scale, u8.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
-    return cv2.cvtColor(cv2.applyColorMap(u8, cv2.COLORMAP_INFERNO), cv2.COLOR_BGR2RGB)
+    return _inferno()[u8]
 
 
 def top_down_map(
