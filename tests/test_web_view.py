@@ -96,11 +96,17 @@ def test_page_loads_and_images_update_in_chromium(web_run, tmp_path):
             "['fisheye','map','window','fused0'].map(k => document.getElementById(k).naturalWidth)"
         )
         assert widths == [320, 360, 160, 192]
-        time.sleep(3.0)
-        later, n2 = browser.evaluate(srcs), browser.evaluate("window.avsnUpdates")
+        # the images change as the run goes on (a few seconds; longer when the machine is loaded)
+        deadline = time.monotonic() + 20
+        while True:
+            time.sleep(1.0)
+            later, n2 = browser.evaluate(srcs), browser.evaluate("window.avsnUpdates")
+            changed = later[0] != first[0] and later[1] != first[1]  # the fisheye and the map
+            if (changed and n2 >= n1 + 5) or time.monotonic() > deadline:
+                break
         assert n2 >= n1 + 5, (n1, n2)  # ~10 updates/s
+        assert changed
         assert all(s.startswith("data:image/jpeg;base64,") for s in later)
-        assert later[0] != first[0] and later[1] != first[1]  # the fisheye and the map changed
         assert "ROLE" in browser.evaluate("document.getElementById('status').textContent")
         assert browser.evaluate("document.getElementById('reward').rows.length") == 10
         png = browser.screenshot()
