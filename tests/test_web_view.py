@@ -116,7 +116,9 @@ def test_page_loads_and_images_update_in_chromium(web_run, tmp_path):
         browser.close()
 
 
-async def _vanishing_and_stuck_clients(port: int) -> tuple[int, int]:
+async def _vanishing_and_stuck_clients(port: int, actions) -> tuple[int, int, int]:
+    """Returns the first and last update number the fresh client got, and how many r1_action the
+    pipeline published while the stuck client was connected (waited for up to 20 s)."""
     url = f"http://127.0.0.1:{port}/ws"
     async with aiohttp.ClientSession() as s:
         # 1: receives part of the stream, then its TCP connection is cut without a close frame
@@ -135,19 +137,24 @@ async def _vanishing_and_stuck_clients(port: int) -> tuple[int, int]:
         ws3 = await s.ws_connect(url)
         updates = [json.loads((await ws3.receive(timeout=10)).data)["update"] for _ in range(5)]
         await ws3.close()
+        # the pipeline goes on with the stuck client still connected
+        before, deadline = actions(), time.monotonic() + 20
+        while actions() - before < 10 and time.monotonic() < deadline:
+            await asyncio.sleep(0.1)
+        progressed = actions() - before
         writer.transport.abort()
-        return updates[0], updates[-1]
+        return updates[0], updates[-1], progressed
 
 
 def test_web_role_survives_a_client_that_disconnects_mid_stream(web_run):
     run, port = web_run
     pid = run.role_pids()["web"]
-    actions_before = run.block("r1_action").publish_count
-    first, last = asyncio.run(_vanishing_and_stuck_clients(port))
+    first, last, progressed = asyncio.run(
+        _vanishing_and_stuck_clients(port, lambda: run.block("r1_action").publish_count)
+    )
     assert last > first
     assert run.role_pids()["web"] == pid and run.restarts("web") == 0
-    # the pipeline went on meanwhile (a 10 Hz sim; > 3.5 s passed; loaded machines run it slower)
-    assert run.block("r1_action").publish_count - actions_before >= 5
+    assert progressed >= 10  # rl answered 10 more frames while a client never read
     status = run.block("status_web").read()
     assert (time.monotonic_ns() - int(status.data["heartbeat_ns"])) * 1e-9 < 2.0
     assert int(status.data["errors"]) == 0
