@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from avsn import action_codec as codec
+from avsn.command import Command
 from avsn.config import from_dict
 
-from . import action_codec as codec
 from .dreamer import Dreamer
 from .dreamer_config import DreamerConfig
-from .policy import Command, Policy
+from .policy import Policy
 from .spaces import ObsKey
 
 

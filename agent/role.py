@@ -26,9 +26,10 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from avsn.command import OBSERVATION_KEYS, Command
 from avsn.runtime.role import Role
 
-from .policy import OBSERVATION_KEYS, Command, load_policy
+from .policy import load_policy
 
 OBSERVATION_BLOCK = "r1_observation"
 ACTION_BLOCK = "r1_action"

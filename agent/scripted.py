@@ -3,7 +3,7 @@
 Not the AVSN agent and not a baseline of the paper: the documented stand-in that the default run
 (``avsn-supervisor start``) drives with until the trained agent and the Nav2-like baseline land,
 and a sanity check of the whole pipeline. It acts inside the paper's Discrete(180) space, through
-:mod:`avsn.agent.action_codec` like any agent would.
+:mod:`avsn.action_codec` like any agent would.
 
 Movement, each step (steering on the 306-beam LiDAR, robot frame):
 - for each of the codec's 12 heading offsets (-pi + k pi/6), the free distance along it: the
@@ -33,8 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from . import action_codec as codec
-from .policy import Command, Policy
+from avsn import action_codec as codec
+from avsn.command import Command
+
+from .policy import Policy
 
 SCAN_WINDOWS = (2, 3, 4, 3, 2, 1, 0, 1)  # window indices (0 far right ... 4 far left)
 SPEED_REVERSE, SPEED_STOP, SPEED_SLOW, SPEED_MEDIUM, SPEED_FAST = 0, 1, 2, 3, 4  # codec.SPEEDS_MPS

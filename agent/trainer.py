@@ -89,8 +89,6 @@ class Ratio:
 
 def register_envs() -> None:
     """Make every id the agent may be given known to gymnasium: the pixel grids and avsn/*-v0."""
-    import avsn.sim  # noqa: F401  (registers avsn/Inspection-v0, avsn/Island-v0, avsn/Construction-v0)
-
     gridworld.register()
 
 

@@ -4,16 +4,12 @@ from __future__ import annotations
 
 import sys
 
-from .parts_cli import run_part
-
-DATASETS = {
-    "attention": "avsn.perception.attention.dataset_cli",
-    "detector": "avsn.perception.persondet.data",
-}
+from avsn.parts_cli import run_part
+from avsn.registry import DATASET_PARTS
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_part("avsn-dataset", DATASETS, argv)
+    return run_part("avsn-dataset", DATASET_PARTS, argv)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,8 @@ class), as run configs always could.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 
@@ -46,6 +47,10 @@ class Registry:
         if old is not None and old != target:
             raise ValueError(f"{self.kind} {name!r} is already registered as {old!r}")
         self._entries[name] = target
+
+    def entries(self) -> Mapping[str, str]:
+        """A read-only, live view of ``name -> "module:attr"``."""
+        return MappingProxyType(self._entries)
 
     def names(self) -> tuple[str, ...]:
         return tuple(sorted(self._entries))
@@ -85,3 +90,83 @@ class Registry:
     def extend(self, entries: Iterable[tuple[str, str]]) -> None:
         for name, target in entries:
             self.register(name, target)
+
+
+# ---------------------------------------------------------------------------------------- tables
+# Data only: nothing below is imported until a caller asks for it by name.
+
+ROLES = Registry(
+    "role kind",
+    {
+        # benchmark graph (runtime/bench_graph.py): real traffic without the simulator
+        "test_pattern": "avsn.runtime.bench_graph:TestPatternSource",
+        "relay": "avsn.runtime.bench_graph:Relay",
+        "sink": "avsn.runtime.bench_graph:Sink",
+        # the AVSN pipeline (docs/architecture.md, "Data flow")
+        "sim": "avsn.sim.role:SimRole",
+        "frame_acquisition": "avsn.perception.roles:FrameAcquisitionRole",
+        "attention_inference": "avsn.perception.attention.role:AttentionInferenceRole",
+        "fusion": "avsn.perception.roles:FusionRole",
+        "rl": "avsn.agent.role:RLRole",
+    },
+)
+
+# factories called with the policy's keyword arguments (avsn.agent.policy.load_policy)
+POLICIES = Registry(
+    "policy",
+    {
+        "random": "avsn.agent.policy:RandomPolicy",
+        "dreamer": "avsn.agent.dreamer_policy:DreamerPolicy",
+        "nav2": "avsn.agent.nav2.policy:make_nav2",
+        "nav2_reverse": "avsn.agent.nav2.policy:make_nav2_reverse",
+        "goal_seek_scan": "avsn.agent.scripted:GoalSeekScanPolicy",
+    },
+)
+
+# classes called with the detector's parameters (avsn.perception.detectors.make_detector)
+DETECTORS = Registry(
+    "detector",
+    {
+        "sim": "avsn.perception.detectors:SimDetector",
+        "hog": "avsn.perception.detectors:HogDetector",
+        "onnx-yolo": "avsn.perception.onnx_yolo:OnnxYoloDetector",
+        "learned": "avsn.perception.persondet.detector:LearnedDetector",
+    },
+)
+
+# classes called with the depth source's parameters (avsn.perception.depth.make_depth)
+DEPTH = Registry(
+    "depth source",
+    {
+        "sim": "avsn.perception.depth:SimDepth",
+        "none": "avsn.perception.depth:NoDepth",
+        "onnx": "avsn.perception.onnx_depth:OnnxDepth",
+    },
+)
+
+# where an evaluation episode's steps come from (avsn.evaluation.runner)
+EPISODE_SOURCES = Registry(
+    "episode source",
+    {
+        "env": "avsn.envs.sources:EnvSource",
+        "sim": "avsn.envs.sources:SimulatorSource",
+    },
+)
+
+# ``avsn-train PART`` and ``avsn-dataset PART``: each entry is the part's ``main(argv) -> int``
+TRAIN_PARTS = Registry(
+    "avsn-train part",
+    {
+        "agent": "avsn.agent.train:main",
+        "attention": "avsn.perception.attention.train:main",
+        "detector": "avsn.perception.persondet.train:main",
+    },
+)
+DATASET_PARTS = Registry(
+    "avsn-dataset part",
+    {
+        "attention": "avsn.envs.attention_dataset_cli:main",
+        "detector": "avsn.envs.detector_data:main",
+    },
+)
+PARTS = {"avsn-train": TRAIN_PARTS, "avsn-dataset": DATASET_PARTS}

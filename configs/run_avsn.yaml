@@ -1,1 +1,37 @@
-../runtime/run_avsn.yaml
+# The AVSN pipeline in the Inspection world (ARCHITECTURE.md "Data flow"): the default run of
+# `avsn-supervisor start`. sim renders the fisheye and drives the rover; frame_acquisition passes
+# the camera frame on; fusion rectifies the selected window and builds the observation; rl drives
+# with the scripted goal_seek_scan policy (agent/scripted.py: goal-seeking with window scanning,
+# NOT the trained agent). attention_inference runs the shipped attention model on the center
+# window at 5 Hz; fusion adds its heatmap to the observation.
+# `avsn-supervisor start --config configs/run_bench_graph.yaml` runs the benchmark graph instead.
+clock: realtime          # or lockstep: reproducible, as fast as the pipeline computes
+
+roles:
+  - name: sim
+    kind: sim
+    rate_hz: 10
+    heartbeat_s: 0.5     # a fisheye frame takes ~50-70 ms on 2 cores
+    startup_timeout_s: 60
+    params: {world: inspection, seed: 0}
+  - name: frame_acquisition
+    kind: frame_acquisition
+    heartbeat_s: 0.5
+    params: {source: sim}
+  - name: attention_inference
+    kind: attention_inference
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {detector: auto, model_period_s: 0.2, seed: 0}
+  - name: fusion
+    kind: fusion
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {detector: auto, depth: auto, seed: 0}
+  - name: rl
+    kind: rl
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {policy: goal_seek_scan}
+
+restart: {max_restarts: 3, window_s: 60, backoff_initial_s: 0.5, backoff_max_s: 5}

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from avsn.agent.action_codec import WINDOW_YAW_DEG
+from avsn.action_codec import WINDOW_YAW_DEG
 
 CONTROL_HZ = 10
 BANDS_M = (0.5, 0.8, 1.2)

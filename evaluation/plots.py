@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from avsn.agent.action_codec import WINDOW_YAW_DEG
+from avsn.action_codec import WINDOW_YAW_DEG
 
 from .conditions import CONDITIONS, WORLDS
 from .metrics import BANDS_M

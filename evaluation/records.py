@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-MAX_PEDESTRIANS = 3
+from avsn.limits import MAX_PEDESTRIANS
 
 FIELDS = {
     "time_s": np.float64,  # sim time since the unit's reset

@@ -16,9 +16,9 @@ Paper sections 3.3.3, 3.3.4 and 3.4. The pieces, each usable on its own:
   ``fusion`` role both call;
 - :mod:`~avsn.perception.roles`: the ``frame_acquisition`` and ``fusion`` runtime roles, with the
   video-file and camera sources of :mod:`~avsn.perception.sources`;
-- commands: ``python -m avsn.perception.stats`` (fusion statistics), ``python -m
-  avsn.perception.bench`` (speed).
+- commands: ``python -m avsn.envs.fusion_stats`` (fusion statistics), ``python -m
+  avsn.envs.perception_bench`` (speed).
 
 Nothing here imports pybullet: the camera numbers come from the pure-numpy
-:mod:`avsn.sim.camera_model`.
+:mod:`avsn.camera_model`.
 """

@@ -5,15 +5,17 @@
   :mod:`avsn.perception.onnx_depth`, optional extra ``avsn[onnx]``);
 - ``none``: no depth at all (a video without a model): the channel is constant.
 
+The names are the table :data:`avsn.registry.DEPTH` (implementations imported on first use).
 :func:`depth_to_unit` is the paper's mapping: clipped to 0-10 m, linear to [-1, 1].
 """
 
 from __future__ import annotations
 
 import abc
-from collections.abc import Callable
 
 import numpy as np
+
+from avsn.registry import DEPTH, UnknownNameError
 
 from .view import WindowView
 
@@ -59,23 +61,17 @@ def depth_to_unit(depth_m: np.ndarray | None, shape: tuple[int, int] | None = No
     return d * np.float32(2.0 / DEPTH_MAX_M) - np.float32(1.0)
 
 
-def _onnx(**params) -> DepthSource:
-    from .onnx_depth import OnnxDepth
-
-    return OnnxDepth(**params)
-
-
-_SOURCES: dict[str, Callable[..., DepthSource]] = {"sim": SimDepth, "none": NoDepth, "onnx": _onnx}
-
-
 def available_depth_sources() -> list[str]:
-    return sorted(_SOURCES)
+    return list(DEPTH.names())
 
 
 def make_depth(name: str, **params) -> DepthSource:
-    if name not in _SOURCES:
-        raise DepthError(f"unknown depth source {name!r}; known: {', '.join(available_depth_sources())}")
+    """The depth source registered as ``name`` (:data:`avsn.registry.DEPTH`) with its ``params``."""
     try:
-        return _SOURCES[name](**params)
+        factory = DEPTH.load(name)
+    except UnknownNameError as e:
+        raise DepthError(str(e)) from None
+    try:
+        return factory(**params)
     except TypeError as e:
         raise DepthError(f"depth source {name!r}: bad parameters {sorted(params)} ({e})") from e

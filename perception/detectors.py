@@ -5,22 +5,25 @@
 - ``hog``: OpenCV's built-in HOG + linear SVM people detector, for real images without any
   trained weights;
 - ``onnx-yolo``: a user's YOLO ONNX export (:mod:`avsn.perception.onnx_yolo`; onnxruntime is the
-  optional extra ``avsn[onnx]``).
-
+  optional extra ``avsn[onnx]``);
 - ``learned``: the person detector trained on our own renders
-  (:mod:`avsn.perception.persondet`), imported on first use.
+  (:mod:`avsn.perception.persondet`).
 
-Other detectors plug in here through :func:`register_detector`.
+The names are the table :data:`avsn.registry.DETECTORS`; an implementation is imported on first
+use, so this interface module imports none (no torch until ``learned`` is asked for). A user's
+own detector is named by its ``"package.module:Class"`` path or added with
+:func:`register_detector`.
 """
 
 from __future__ import annotations
 
 import abc
-import importlib
 from collections.abc import Callable
 
 import cv2
 import numpy as np
+
+from avsn.registry import DETECTORS, UnknownNameError
 
 from .view import Detections, WindowView
 
@@ -150,39 +153,26 @@ def nms_xywh(rects: np.ndarray, scores: np.ndarray, iou: float, score_threshold:
     return np.asarray(keep, np.int64).reshape(-1)
 
 
-_DETECTORS: dict[str, Callable[..., Detector]] = {"sim": SimDetector, "hog": HogDetector}
-
-
-def _onnx_yolo(**params) -> Detector:
-    from .onnx_yolo import OnnxYoloDetector
-
-    return OnnxYoloDetector(**params)
-
-
-_DETECTORS["onnx-yolo"] = _onnx_yolo
-
-# detectors whose module registers itself when first asked for (so their torch import stays lazy)
-_LAZY_MODULES = {"learned": "avsn.perception.persondet.detector"}
-
-
 def register_detector(name: str, factory: Callable[..., Detector]) -> None:
-    if name in _DETECTORS and _DETECTORS[name] is not factory:
-        raise DetectorError(f"detector {name!r} is already registered")
-    _DETECTORS[name] = factory
+    """Add a user's top-level detector class (or factory) to :data:`avsn.registry.DETECTORS`."""
+    try:
+        DETECTORS.register(name, f"{factory.__module__}:{factory.__qualname__}")
+    except ValueError as e:
+        raise DetectorError(str(e)) from None
 
 
 def available_detectors() -> list[str]:
-    return sorted(set(_DETECTORS) | set(_LAZY_MODULES))
+    return list(DETECTORS.names())
 
 
 def make_detector(name: str, **params) -> Detector:
-    """The detector registered as ``name`` with its ``params``."""
-    if name not in _DETECTORS and name in _LAZY_MODULES:
-        importlib.import_module(_LAZY_MODULES[name])
-    if name not in _DETECTORS:
-        raise DetectorError(f"unknown detector {name!r}; known: {', '.join(available_detectors())}")
+    """The detector registered as ``name`` (:data:`avsn.registry.DETECTORS`) with its ``params``."""
     try:
-        return _DETECTORS[name](**params)
+        factory = DETECTORS.load(name)
+    except UnknownNameError as e:
+        raise DetectorError(str(e)) from None
+    try:
+        return factory(**params)
     except TypeError as e:
         raise DetectorError(f"detector {name!r}: bad parameters {sorted(params)} ({e})") from e
 

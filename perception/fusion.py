@@ -38,7 +38,7 @@ channel 1 the same whatever size the window was rendered at: over the same 900 f
 
 Normalization: each channel is standardized with the per-channel
 mean and standard deviation of a generated training set (``fusion_stats.yaml`` next to this file,
-made by ``python -m avsn.perception.stats``), and quantized to uint8 as
+made by ``python -m avsn.envs.fusion_stats``), and quantized to uint8 as
 ``clip(round(127.5 + z * 127.5 / Z_RANGE), 0, 255)`` with ``Z_RANGE = 4`` (+-4 sigma spans the
 byte). :func:`dequantize` inverts the last step for an encoder that wants the z-scores.
 """
@@ -53,8 +53,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from avsn import camera_model as cm
 from avsn.config import load_yaml
-from avsn.sim import camera_model as cm
 
 from .depth import depth_to_unit
 from .edges import sobel_magnitude

@@ -8,7 +8,7 @@ std:
 - 0.197629
 - 0.77115
 frames: 4500
-command: python -m avsn.perception.stats --heat attention
+command: python -m avsn.envs.fusion_stats --heat attention
 made_utc: '2026-12-13T16:46:33Z'
 notes: raw channels (gray [-1,1] with boxes -1, edges [0,1] with borders, depth [-1,1])
   after the bilinear resize to 96 px; fast camera path, sim detector and depth, heat

@@ -1,6 +1,6 @@
 """The fisheye model and the remap LUT bank: five rectified windows from one fisheye frame (paper 3.4).
 
-The camera is the equidistant fisheye of :mod:`avsn.sim.camera_model` (r = f * theta, 640 px,
+The camera is the equidistant fisheye of :mod:`avsn.camera_model` (r = f * theta, 640 px,
 160 deg across). Each of the five windows (yaw -60, -30, 0, +30, +60 deg, positive to the left) is
 a 160 px pinhole with a 40 deg field of view. Its look-up table comes from
 ``cv2.fisheye.initUndistortRectifyMap`` (OpenCV's Kannala-Brandt model with all distortion
@@ -30,7 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 
 log = logging.getLogger(__name__)
 

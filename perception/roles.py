@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from avsn import camera_model as cm
 from avsn.runtime.role import Role
-from avsn.sim import camera_model as cm
 
 from .detectors import resolve_detector_name
 from .fusion import FusionConfig

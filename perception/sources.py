@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 
 
 class SourceError(RuntimeError):

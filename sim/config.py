@@ -79,7 +79,8 @@ class PedestrianConfig:
 
     def __post_init__(self):
         _check(self.count >= 0, f"pedestrians.count must be >= 0, got {self.count}")
-        _check(self.count <= 3, f"pedestrians.count must be <= 3 (blocks are sized for 3), got {self.count}")
+        # the limit of the blocks (avsn.limits.MAX_PEDESTRIANS) is checked where a world is loaded
+        # (avsn.sim.layout.check_world), so the error can name the file
         _check(
             self.count <= self.routes,
             f"pedestrians.count ({self.count}) exceeds the number of patrol routes ({self.routes})",
@@ -163,7 +164,7 @@ class RoverConfig:
 
 @dataclasses.dataclass(frozen=True)
 class CameraConfig:
-    """Rendering. Intrinsics are fixed by avsn.sim.camera_model (the contract)."""
+    """Rendering. Intrinsics are fixed by avsn.camera_model (the contract)."""
 
     renderer: Literal["tiny", "egl"] = "tiny"
     near_m: float = 0.05

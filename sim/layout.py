@@ -18,6 +18,8 @@ import numpy as np
 from scipy import ndimage
 
 from avsn.config import load_yaml
+from avsn.errors import TooManyPedestrians
+from avsn.limits import MAX_PEDESTRIANS
 from avsn.sim import geometry2d as g2
 from avsn.sim.config import ObstacleGroup, WorldConfig
 from avsn.sim.terrain import Terrain, generate_terrain
@@ -85,8 +87,18 @@ def world_path(name: str) -> Path:
     return path
 
 
+def check_world(cfg: WorldConfig, source: str = "<WorldConfig>") -> WorldConfig:
+    """``cfg``, or :class:`~avsn.errors.TooManyPedestrians` (naming ``source``) when it has more
+    pedestrians than the blocks hold."""
+    if cfg.pedestrians.count > MAX_PEDESTRIANS:
+        raise TooManyPedestrians(source, cfg.pedestrians.count)
+    return cfg
+
+
 def load_world(name: str) -> WorldConfig:
-    return load_yaml(WorldConfig, world_path(name))
+    """A built-in world by name or a world YAML file, checked against the blocks' limits."""
+    path = world_path(name)
+    return check_world(load_yaml(WorldConfig, path), str(path))
 
 
 # ---------------------------------------------------------------- obstacle prefabs

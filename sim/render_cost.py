@@ -21,7 +21,7 @@ import time
 import numpy as np
 import pybullet as p
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 
 SIZE_PX = 96
 

@@ -15,9 +15,10 @@ import dataclasses
 
 import numpy as np
 
-from avsn.agent.action_codec import pan_chosen
-from avsn.sim import camera_model as cm
-from avsn.sim.simulator import MAX_PEDESTRIANS, StepResult
+from avsn import camera_model as cm
+from avsn.action_codec import pan_chosen
+from avsn.limits import MAX_PEDESTRIANS
+from avsn.sim.simulator import StepResult
 
 LIDAR_BEAMS = 306
 

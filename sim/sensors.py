@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import pybullet as p
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 from avsn.sim.config import CameraConfig, LidarConfig
 from avsn.sim.scene import RAY_MASK_WORLD
 

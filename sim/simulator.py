@@ -24,14 +24,23 @@ import pybullet as p
 
 from avsn.sim import geometry2d as g2
 from avsn.sim.config import SimConfig, WorldConfig
-from avsn.sim.layout import Layout, generate_layout, load_world, sample_free
+from avsn.sim.layout import Layout, check_world, generate_layout, load_world, sample_free
 from avsn.sim.pedestrians import Pedestrians
 from avsn.sim.reward import RewardTerms, compute_reward
 from avsn.sim.rover import Rover, wrap_angle
 from avsn.sim.scene import Scene
 from avsn.sim.sensors import Cameras, Image, Light, lidar_scan
 
-MAX_PEDESTRIANS = 3
+SPAWN_TRIES = 500  # random poses tried for the rover's start before giving up
+GOAL_TRIES = 1000  # random points tried for a goal before giving up
+
+
+class NoFreePose(RuntimeError):
+    """No pose satisfying the constraints was found: the world is too cluttered for its settings."""
+
+    def __init__(self, where: str, what: str):
+        self.where, self.what = where, what
+        super().__init__(f"{where}: could not place {what}; the world leaves too little free space")
 
 
 @dataclasses.dataclass
@@ -100,7 +109,7 @@ class Simulator:
         fisheye: bool = False,
         window_size_px: int = 160,
     ):
-        self.world_cfg = world if isinstance(world, WorldConfig) else load_world(world)
+        self.world_cfg = check_world(world) if isinstance(world, WorldConfig) else load_world(world)
         self.cfg = config or SimConfig()
         self.world_seed = world_seed
         self.default_windows = tuple(windows)
@@ -163,6 +172,7 @@ class Simulator:
         """Start a new episode; builds the world for ``seed`` unless a world_seed was fixed."""
         self._build(self.world_seed if self.world_seed is not None else seed)
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xE915]))
+        self.reset_seed = int(seed)
         self._episode += 1
         self.goals_reached = 0
         self.time_s = 0.0
@@ -171,12 +181,17 @@ class Simulator:
 
     def _spawn(self) -> None:
         self.peds.reset(self.rng)
-        for _ in range(500):
+        for _ in range(SPAWN_TRIES):
             xy = sample_free(self.layout, self.rng)[0]
             yaw = float(self.rng.uniform(-math.pi, math.pi))
             far_from_people = self.peds.count == 0 or np.linalg.norm(self.peds.pos - xy, axis=1).min() > 2.0
             if far_from_people and not self.rover.collides(xy[0], xy[1], yaw):
                 break
+        else:  # a colliding start would make every later step of the episode meaningless
+            raise NoFreePose(
+                self._where(),
+                f"the rover's start (collision-free, > 2 m from pedestrians; {SPAWN_TRIES} tries)",
+            )
         self.rover.place(float(xy[0]), float(xy[1]), yaw)
         self.step_in_episode = 0
         self._new_goal()
@@ -185,15 +200,27 @@ class Simulator:
     def _new_goal(self) -> None:
         s = self.rover.state
         cfg = self.cfg.episode
-        for _ in range(1000):
+        for _ in range(GOAL_TRIES):
             goal = sample_free(self.layout, self.rng)[0]
             far = math.hypot(goal[0] - s.x, goal[1] - s.y) >= cfg.goal_min_distance_m
             d, _ = g2.point_distances(goal[None], self.layout.circles, self.layout.rects)
             if far and (d.size == 0 or d.min() >= cfg.goal_clearance_m):
                 break
+        else:
+            raise NoFreePose(
+                self._where(),
+                f"a goal >= {cfg.goal_min_distance_m} m from the rover with {cfg.goal_clearance_m} m "
+                f"clearance ({GOAL_TRIES} tries)",
+            )
         self.goal_xy = goal
         self.goal_started_s = self.time_s
         self.goal_dist = self._goal_geometry()[0]
+
+    def _where(self) -> str:
+        return (
+            f"world {self.world_cfg.name!r} (layout seed {self.layout.seed}, reset seed {self.reset_seed}, "
+            f"episode {self._episode})"
+        )
 
     def _goal_geometry(self) -> tuple[float, float]:
         s = self.rover.state

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import patches, transforms
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 from avsn.sim.simulator import Simulator
 
 PED_COLORS = ("tab:red", "tab:purple", "tab:cyan")

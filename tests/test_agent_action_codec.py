@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from avsn.agent import action_codec as codec
+from avsn import action_codec as codec
 
 
 def test_constants_of_the_paper():

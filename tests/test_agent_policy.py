@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 import torch
 
-from avsn.agent import action_codec as codec
+from avsn import action_codec as codec
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.dreamer_policy import DreamerPolicy
-from avsn.agent.policy import Command, PolicyNotFound, available_policies, load_policy
+from avsn.agent.policy import PolicyNotFound, available_policies, load_policy
 from avsn.agent.spaces import obs_spec
+from avsn.command import Command
 
 
 def test_registry_knows_dreamer_and_random_and_rejects_unknown_names():

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
+from avsn.envs.attention_generate import GenerationSettings, generate, open_writer
 from avsn.perception.attention import dataset_cli
 from avsn.perception.attention.dataset import AttentionDataset
 from avsn.perception.attention.frames import box_mask
-from avsn.perception.attention.generate import GenerationSettings, generate, open_writer
 from avsn.perception.attention.targets import occupancy_heatmap
 
 ARGS = ["--worlds", "island", "--episodes-per-world", "2", "--seconds-per-episode", "4.5", "--seed", "4"]

@@ -10,8 +10,9 @@ import numpy as np
 from attention_model_data import write_tiny_weights
 from runtime_helpers import record_lockstep_run
 
-from avsn.agent.policy import OBSERVATION_KEYS, load_policy, policy_inputs
-from avsn.sim.env import AVSNEnv
+from avsn.agent.policy import load_policy
+from avsn.command import OBSERVATION_KEYS, policy_inputs
+from avsn.envs.env import AVSNEnv
 
 FRAMES = 26
 CONFIG = """

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import avsn.sim  # noqa: F401  (registers the environments)
-from avsn.agent import action_codec as codec
-from avsn.agent.policy import OBSERVATION_KEYS, SENSOR_KEYS, Command, policy_inputs
+import avsn.envs  # noqa: F401  (registers the environments)
+from avsn import action_codec as codec
+from avsn.command import OBSERVATION_KEYS, SENSOR_KEYS, Command, policy_inputs
+from avsn.envs.env import AVSNEnv
 from avsn.perception.heat import HeatSourceUnavailable
-from avsn.sim.env import AVSNEnv
 from avsn.sim.reward import RewardTerms
 
 

@@ -70,7 +70,7 @@ def test_reaches_goals_in_a_world_without_pedestrians(name):
 @pytest.mark.parametrize("world_name", ["construction", "island", "inspection"])
 def test_ninety_percent_of_goals_without_pedestrians(world_name):
     """The issue's target, on 10 sim minutes per world: >= 90% of finished goals reached."""
-    from avsn.evaluation.sources import SimulatorSource
+    from avsn.envs.sources import SimulatorSource
 
     src = SimulatorSource(world_name, num_pedestrians=0, world_seed=0)
     pol = load_policy("nav2")

@@ -92,7 +92,7 @@ def test_standardization_uses_the_statistics_then_quantizes():
 
 def test_packaged_statistics_load_and_name_their_command():
     stats = load_stats()
-    assert stats.frames > 1000 and "avsn.perception.stats" in stats.command
+    assert stats.frames > 1000 and "avsn.envs.fusion_stats" in stats.command
     assert all(s > 0 for s in stats.std)
 
 

@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
+from avsn import camera_model as cm
 from avsn.perception.lut_bank import FisheyeCamera, LutBank
-from avsn.sim import camera_model as cm
 
 
 @pytest.fixture(scope="module")

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import torch
 
+from avsn import camera_model as cm
 from avsn.config import from_dict
 from avsn.perception.detectors import SimDetector
 from avsn.perception.persondet import data as pdata
 from avsn.perception.persondet.train import TrainConfig, train
 from avsn.perception.view import WindowView
-from avsn.sim import camera_model as cm
 
 SIZE = 64
 CFG = pdata.DataConfig(

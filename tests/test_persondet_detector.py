@@ -118,7 +118,7 @@ def test_shipped_detector_finds_a_rendered_person_at_96_and_160_px():
 def test_learned_detector_in_perception_and_the_environment():
     import gymnasium as gym
 
-    import avsn.sim  # noqa: F401  (registers the environments)
+    import avsn.envs  # noqa: F401  (registers the environments)
 
     p = Perception(detector="learned", depth="none")
     assert isinstance(p.detector, LearnedDetector)

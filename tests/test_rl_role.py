@@ -12,14 +12,15 @@ import numpy as np
 import pytest
 from runtime_helpers import Run, unique_run_id
 
-from avsn.agent import action_codec as codec
-from avsn.agent.policy import available_policies, load_policy, policy_inputs
+from avsn import action_codec as codec
+from avsn.agent.policy import available_policies, load_policy
 from avsn.agent.role import STOP_INVALID, STOP_OK, STOP_STALE, RLRole, RLRoleError
 from avsn.agent.scripted import SCAN_WINDOWS
+from avsn.command import policy_inputs
+from avsn.envs.env import AVSNEnv
 from avsn.runtime.layout import load_layout
 from avsn.runtime.role import RoleContext
 from avsn.runtime.run_config import RoleConfig
-from avsn.sim.env import AVSNEnv
 
 MOVING = np.array([0.5, 0.0], np.float32)  # wheel odometry of a rover that is moving
 CONFIG = """

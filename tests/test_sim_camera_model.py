@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 
 
 def test_contract_numbers():

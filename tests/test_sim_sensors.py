@@ -9,7 +9,7 @@ import pytest
 from scipy import ndimage
 from sim_worlds import cluttered_world, flat_world
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 from avsn.sim.simulator import Simulator
 
 

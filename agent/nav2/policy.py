@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from avsn.agent import action_codec as codec
-from avsn.agent.policy import Command, Policy
+from avsn import action_codec as codec
+from avsn.agent.policy import Policy
+from avsn.command import Command
 from avsn.config import from_dict
 
 from .controller import CollisionImminent, RegulatedPurePursuit

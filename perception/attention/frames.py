@@ -3,7 +3,7 @@ to 320 x 320"; 3.3.3: detections "converted into binary pedestrian masks").
 
 The dataset generator, the trainer, the environment's ``heat="attention"`` and the
 ``attention_inference`` role all call these two functions, so the model sees the same pixels in
-training and in use. The center window itself is 160 px (sim/camera_model.py); the upsampling to
+training and in use. The center window itself is 160 px (avsn/camera_model.py); the upsampling to
 320 px adds no detail but keeps the paper's network geometry.
 """
 

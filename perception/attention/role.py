@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from avsn import camera_model as cm
 from avsn.runtime.role import Role
-from avsn.sim import camera_model as cm
 
 from ..detectors import make_detector, resolve_detector_name
 from ..heat import load_attention_predictor

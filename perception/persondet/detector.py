@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..detectors import Detector, register_detector
+from ..detectors import Detector
 from ..view import Detections, WindowView
 from .decode import decode
 from .net import normalize
@@ -56,6 +56,3 @@ class LearnedDetector(Detector):
         boxes = np.clip(boxes * np.float32(size / self.input_px), 0, size)
         keep = (boxes[:, 2] - boxes[:, 0] >= 1) & (boxes[:, 3] - boxes[:, 1] >= 1)
         return Detections(boxes[keep].astype(np.float32), scores[keep].astype(np.float32))
-
-
-register_detector("learned", LearnedDetector)

@@ -1,6 +1,6 @@
 """Per-channel statistics of the fused image over a generated training set (paper 3.3.4).
 
-``python -m avsn.perception.stats`` drives the fast-path environment of each world with uniformly
+``python -m avsn.envs.fusion_stats`` drives the fast-path environment of each world with uniformly
 random actions (every window and speed), collects the raw channels (after the bilinear resize,
 before standardization) and writes their mean and standard deviation, with the command line that
 made them, to ``perception/fusion_stats.yaml`` (or ``--out``). Episodes use seeds 0, 1, 2, ...
@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-log = logging.getLogger("avsn.perception.stats")
+log = logging.getLogger("avsn.envs.fusion_stats")
 
 IDENTITY = dict(mean=(0.0, 0.0, 0.0), std=(1.0, 1.0, 1.0))
 
@@ -56,8 +56,8 @@ def collect(
 ) -> tuple[ChannelMoments, int]:
     import tempfile
 
+    from avsn.envs.env import AVSNEnv
     from avsn.perception.fusion import FusionConfig
-    from avsn.sim.env import AVSNEnv
 
     # the raw channels do not depend on the statistics; identity ones let a first run bootstrap
     identity = Path(tempfile.mkdtemp(prefix="avsn_stats_")) / "identity.yaml"
@@ -92,7 +92,7 @@ def collect(
 def main(argv: list[str] | None = None) -> int:
     from avsn.perception.fusion import packaged_stats_path
 
-    p = argparse.ArgumentParser(prog="python -m avsn.perception.stats", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m avsn.envs.fusion_stats", description=__doc__.split("\n")[0])
     p.add_argument("--worlds", nargs="+", default=["inspection", "island", "construction"])
     p.add_argument("--frames", type=int, default=1500, help="frames per world")
     p.add_argument("--episode-steps", type=int, default=300, help="steps per episode (new seed after)")
@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         "mean": [round(float(v), 6) for v in mean],
         "std": [round(float(v), 6) for v in std],
         "frames": int(frames),
-        "command": f"python -m avsn.perception.stats {argv_s}".strip(),
+        "command": f"python -m avsn.envs.fusion_stats {argv_s}".strip(),
         "made_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "notes": "raw channels (gray [-1,1] with boxes -1, edges [0,1] with borders, depth [-1,1]) after "
         f"the bilinear resize to 96 px; {args.camera} camera path, sim detector and depth, heat {args.heat}, "

@@ -3,7 +3,7 @@
 One process composes the simulator (:class:`avsn.sim.simulator.Simulator`) and the perception
 (:mod:`avsn.perception.pipeline`) into the paper's observation (section 3.4): the fused 96x96x3
 uint8 image of the selected window, the 192-D heat vector, the view token, IMU, target and
-velocities. Actions are the Discrete(180) of :mod:`avsn.agent.action_codec` (the one decoder):
+velocities. Actions are the Discrete(180) of :mod:`avsn.action_codec` (the one decoder):
 speed x heading offset (turned into an angular rate by the codec's documented proportional
 controller) x pan, the window moving by at most one step and staying in 0..4. Reward, goal
 respawns, the 207 s goal timeout and the 6000-step truncation (``mode="train"``) are the
@@ -34,8 +34,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from avsn.agent import action_codec as codec
-from avsn.agent.policy import Command
+from avsn import action_codec as codec
+from avsn import camera_model as cm
+from avsn.command import Command
 from avsn.config import load_yaml
 from avsn.perception.detectors import make_detector
 from avsn.perception.fusion import FUSED_SIZE_PX, HEAT_VECTOR_DIM, FusionConfig
@@ -43,7 +44,6 @@ from avsn.perception.heat import check_heat_source, make_attention_heat
 from avsn.perception.lut_bank import LutBank
 from avsn.perception.pipeline import Perception, observation, rectified_view
 from avsn.perception.view import WindowView
-from avsn.sim import camera_model as cm
 from avsn.sim.config import CurriculumConfig, SimConfig, WorldConfig
 from avsn.sim.layout import load_world
 from avsn.sim.simulator import Simulator, StepResult, step_info

@@ -4,7 +4,7 @@ A source has ``reset(seed) -> (inputs, info)`` and ``step(cmd) -> (inputs, info)
 flat policy-input mapping (:func:`avsn.agent.policy.policy_inputs`), ``info`` the environment's info
 dict of the contract (``sensors``, ``truth``, ``events``, ``command``, ``reward_terms``).
 
-- :class:`EnvSource` steps :class:`avsn.sim.env.AVSNEnv` through ``step_command`` (the default):
+- :class:`EnvSource` steps :class:`avsn.envs.env.AVSNEnv` through ``step_command`` (the default):
   the same observations a learned policy would get.
 - :class:`SimulatorSource` steps the simulator directly and renders no camera: for policies that
   read only the sensor keys (Nav2) it gives identical sensors and truth at a lower cost.
@@ -16,8 +16,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from avsn.agent.action_codec import pan_chosen
-from avsn.agent.policy import Command, policy_inputs
+from avsn.action_codec import pan_chosen
+from avsn.command import Command, policy_inputs
 
 
 class EpisodeSource(Protocol):
@@ -42,7 +42,7 @@ class EnvSource:
     def __init__(
         self, world: str, *, num_pedestrians=None, density_scale=None, world_seed=0, env_kwargs=None
     ):
-        from avsn.sim.env import AVSNEnv
+        from avsn.envs.env import AVSNEnv
 
         self.env = AVSNEnv(
             world, **_env_settings(world, num_pedestrians, density_scale, world_seed, env_kwargs)

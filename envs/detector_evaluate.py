@@ -1,4 +1,4 @@
-"""``python -m avsn.perception.persondet.evaluate``: the learned detector against the ``sim``
+"""``python -m avsn.envs.detector_evaluate``: the learned detector against the ``sim``
 oracle (exact, and with its miss / jitter noise) and ``hog`` on held-out renders (issue 7 item 5).
 
 Precision and recall at IoU 0.5 for persons within 8 m (the care / ignore rule of metrics.py),
@@ -23,11 +23,16 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ..detectors import Detector, make_detector
-from ..view import WindowView
-from . import metrics
-from .data import load_split
-from .detector import LearnedDetector
+from avsn.envs.detector_data import random_placement
+from avsn.perception.detectors import Detector, make_detector
+from avsn.perception.lut_bank import LutBank
+from avsn.perception.persondet import metrics
+from avsn.perception.persondet.boxes import person_boxes
+from avsn.perception.persondet.data import DataConfig, load_split, read_manifest
+from avsn.perception.persondet.detector import LearnedDetector
+from avsn.perception.pipeline import rectified_view
+from avsn.perception.view import WindowView
+from avsn.sim.simulator import Simulator
 
 log = logging.getLogger("avsn.persondet.evaluate")
 
@@ -50,12 +55,6 @@ def rectified_split(data: str, placements: int, seed: int = 0) -> dict:
     runtime's camera path) of ``placements`` new scenes per held-out (world, seed) of ``data``;
     boxes from the rectified person mask by the same rule."""
     from avsn.config import from_dict
-    from avsn.sim.simulator import Simulator
-
-    from ..lut_bank import LutBank
-    from ..pipeline import rectified_view
-    from .boxes import person_boxes
-    from .data import DataConfig, random_placement, read_manifest
 
     manifest = read_manifest(data)
     cfg = from_dict(DataConfig, manifest["config"])
@@ -223,7 +222,7 @@ def markdown(result: dict, command: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m avsn.perception.persondet.evaluate", description=__doc__.split("\n\n")[0]
+        prog="python -m avsn.envs.detector_evaluate", description=__doc__.split("\n\n")[0]
     )
     ap.add_argument("--data", required=True, help="directory made by `avsn-dataset detector`")
     ap.add_argument("--checkpoint", default=None, help="weights file (default: the shipped weights)")
@@ -238,9 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs/results/detector", help="folder for detector_eval.{md,json}")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [persondet-eval] %(levelname)s %(message)s")
-    command = " ".join(
-        ["python -m avsn.perception.persondet.evaluate", *(sys.argv[1:] if argv is None else argv)]
-    )
+    command = " ".join(["python -m avsn.envs.detector_evaluate", *(sys.argv[1:] if argv is None else argv)])
     sizes = [int(s) for s in args.sizes.split(",")]
     result = evaluate(args.data, args.checkpoint, sizes, args.hog_limit, args.rectified_placements)
     result["command"] = command

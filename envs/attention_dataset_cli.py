@@ -15,8 +15,8 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from .dataset import SPLITS, AttentionDataset, DatasetError
-from .generate import WORLDS, GenerationSettings, generate, open_writer
+from avsn.envs.attention_generate import WORLDS, GenerationSettings, generate, open_writer
+from avsn.perception.attention.dataset import SPLITS, AttentionDataset, DatasetError
 
 log = logging.getLogger("avsn.perception.attention")
 

@@ -1,6 +1,6 @@
 """Perception and environment speed (issue targets; docs/benchmarks.md "Perception and environment").
 
-``python -m avsn.perception.bench`` measures, on one core (OpenCV and BLAS single-threaded):
+``python -m avsn.envs.perception_bench`` measures, on one core (OpenCV and BLAS single-threaded):
 
 - per-frame perception + fusion of the selected window from a rendered fisheye frame: rectify
   (rgb bilinear, depth and person mask nearest), ``sim`` detector, ``sim`` depth, Sobel, fuse
@@ -80,7 +80,7 @@ def bench_frames(world: str, n: int, cache_dir: str | None) -> dict:
 
 
 def bench_env(world: str, steps: int, camera: str, **options) -> dict:
-    from avsn.sim.env import AVSNEnv
+    from avsn.envs.env import AVSNEnv
 
     env = AVSNEnv(world, camera=camera, **options)
     rng = np.random.default_rng(0)
@@ -98,7 +98,7 @@ def bench_env(world: str, steps: int, camera: str, **options) -> dict:
 
 def bench_sim_baseline(world: str, steps: int, window_px: int = 96) -> dict:
     """The simulator alone, rendering one window per step like the fast path (no perception)."""
-    from avsn.agent import action_codec as codec
+    from avsn import action_codec as codec
     from avsn.sim.simulator import Simulator
 
     rng = np.random.default_rng(0)
@@ -122,7 +122,9 @@ def torch_threads_one() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m avsn.perception.bench", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m avsn.envs.perception_bench", description=__doc__.split("\n")[0]
+    )
     p.add_argument("--world", default="inspection")
     p.add_argument("--frames", type=int, default=500, help="repetitions of each per-frame timing")
     p.add_argument("--steps", type=int, default=1000, help="environment steps (fast path and baseline)")

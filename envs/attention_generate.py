@@ -21,17 +21,16 @@ from collections.abc import Callable
 
 import numpy as np
 
+from avsn import camera_model as cm
+from avsn.envs.watch_policy import WatchPolicy, place_at_vantage
+from avsn.perception.attention.dataset import RATE_HZ, DatasetError, DatasetWriter, EpisodePlan
+from avsn.perception.attention.frames import MODEL_FRAME_PX, box_mask, model_frame
+from avsn.perception.attention.targets import TARGET_FORMS, occupancy_heatmap
+from avsn.perception.attention.tracker import CentroidTracker
 from avsn.perception.detectors import make_detector
 from avsn.perception.view import WindowView
-from avsn.sim import camera_model as cm
 from avsn.sim.config import SimConfig
 from avsn.sim.simulator import Simulator
-
-from .dataset import RATE_HZ, DatasetError, DatasetWriter, EpisodePlan
-from .frames import MODEL_FRAME_PX, box_mask, model_frame
-from .targets import TARGET_FORMS, occupancy_heatmap
-from .tracker import CentroidTracker
-from .watch_policy import WatchPolicy, place_at_vantage
 
 log = logging.getLogger(__name__)
 
