@@ -25,9 +25,18 @@ from typing import Any
 import numpy as np
 import torch
 
+from avsn.errors import CheckpointFormatError  # defined with the shared errors: catchable without torch
 
-class CheckpointFormatError(ValueError):
-    """A checkpoint file is of another kind or version than the caller expected."""
+__all__ = [
+    "CheckpointFormatError",
+    "load_resume",
+    "load_weights",
+    "restore_rng",
+    "rng_state",
+    "save_atomic",
+    "seed_everything",
+    "stamp",
+]
 
 
 def save_atomic(obj: dict, path: str | Path) -> Path:

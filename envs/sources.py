@@ -1,4 +1,6 @@
-"""Episode sources: where the runner's steps come from, one interface, two implementations.
+"""Episode sources: where the evaluation runner's steps come from, one interface, two implementations.
+
+They are named in :data:`avsn.registry.EPISODE_SOURCES` (``env``, ``sim``).
 
 A source has ``reset(seed) -> (inputs, info)`` and ``step(cmd) -> (inputs, info)``: ``inputs`` is the
 flat policy-input mapping (:func:`avsn.agent.policy.policy_inputs`), ``info`` the environment's info
@@ -111,6 +113,3 @@ class SimulatorSource:
 
     def close(self) -> None:
         self.sim.close()
-
-
-SOURCES = {"env": EnvSource, "sim": SimulatorSource}

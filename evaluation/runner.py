@@ -116,24 +116,35 @@ def _report(uid: str, steps: int) -> None:
         _progress.put((uid, steps))
 
 
+def condition_unavailable() -> tuple[type[BaseException], ...]:
+    """The failures that make a condition *missing* rather than fail the run: its checkpoint or
+    weights file is absent or of another format, a resource it names is not installed
+    (:class:`avsn.errors.Unavailable`, e.g. the attention weights) or needs a package that is
+    not installed."""
+    from avsn.errors import CheckpointFormatError, Unavailable
+    from avsn.registry import RegistryLoadError
+
+    return (FileNotFoundError, CheckpointFormatError, Unavailable, RegistryLoadError)
+
+
 def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
     """Run one unit to the end and store it; returns its summary (also written as JSON)."""
     from avsn.agent.policy import load_policy
-
-    from .sources import SOURCES
+    from avsn.registry import EPISODE_SOURCES
 
     cond: Condition = get_condition(unit.condition, dict(settings.checkpoints).get(unit.condition))
     t_start = time.perf_counter()
+    make_source = EPISODE_SOURCES.load(settings.source, where="source")
     try:
         policy = load_policy(cond.policy, **cond.policy_kwargs)
-        source = SOURCES[settings.source](
+        source = make_source(
             unit.world,
             num_pedestrians=settings.num_pedestrians,
             density_scale=settings.density_scale,
             world_seed=settings.world_seed,
             env_kwargs=cond.env_kwargs,
         )
-    except Exception as err:  # a condition that cannot be built is reported missing, not fatal
+    except condition_unavailable() as err:  # reported missing; any other exception is a bug: it fails the run
         _report(unit.uid, unit.steps)
         return {"unit": unit.uid, "condition": unit.condition, "error": f"{type(err).__name__}: {err}"}
     try:

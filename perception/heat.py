@@ -10,12 +10,14 @@ silent fallback to ``none``.
 
 from __future__ import annotations
 
+from avsn.errors import Unavailable
+
 from .detectors import Detector
 
 HEAT_SOURCES = ("none", "attention")
 
 
-class HeatSourceUnavailable(RuntimeError):
+class HeatSourceUnavailable(Unavailable):
     """The requested heat source cannot be used in this installation (e.g. its weights are missing)."""
 
 

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
+from avsn.envs import attention_dataset_cli as dataset_cli
 from avsn.envs.attention_generate import GenerationSettings, generate, open_writer
-from avsn.perception.attention import dataset_cli
 from avsn.perception.attention.dataset import AttentionDataset
 from avsn.perception.attention.frames import box_mask
 from avsn.perception.attention.targets import occupancy_heatmap

@@ -87,3 +87,25 @@ def test_a_condition_that_cannot_be_built_is_reported_missing(tmp_path):
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert "could not be built" in manifest["missing_conditions"]["Attention"]
     assert not (tmp_path / "units").exists()  # nothing was stored for it
+
+
+def test_a_bug_in_a_conditions_arguments_fails_the_run_loudly(tmp_path, monkeypatch):
+    """Only named failures (checkpoint missing, resource unavailable) make a condition missing;
+    a policy given an argument it does not take is a bug and must not become a 'missing' cell."""
+    from avsn.evaluation import runner
+    from avsn.evaluation.conditions import Condition
+
+    broken = Condition("Nav2 (forward)", "nav2", policy_kwargs={"no_such_argument": 1})
+    monkeypatch.setattr(runner, "get_condition", lambda name, checkpoint=None: broken)
+    s = EvalSettings(str(tmp_path), ("Nav2 (forward)",), ("island",), 0.1, (0,), segment_minutes=0.1,
+                     source="sim")  # fmt: skip
+    unit = plan_units(s)[0][0]
+    with pytest.raises(TypeError, match="no_such_argument"):
+        run_unit(unit, s)
+
+
+def test_a_missing_checkpoint_is_a_named_failure_reported_as_missing(tmp_path):
+    s = EvalSettings(str(tmp_path), ("Attention",), ("island",), 0.1, (0,), segment_minutes=0.1,
+                     source="sim", checkpoints=(("Attention", str(tmp_path / "absent.pt")),))  # fmt: skip
+    out = run_unit(plan_units(s)[0][0], s)
+    assert out["condition"] == "Attention" and out["error"].startswith("FileNotFoundError")

@@ -12,6 +12,7 @@ import torch
 
 from avsn import camera_model as cm
 from avsn.config import from_dict
+from avsn.envs import detector_data
 from avsn.perception.detectors import SimDetector
 from avsn.perception.persondet import data as pdata
 from avsn.perception.persondet.train import TrainConfig, train
@@ -26,7 +27,7 @@ CFG = pdata.DataConfig(
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     root = tmp_path_factory.mktemp("persondet_data")
-    pdata.generate(root, CFG)
+    detector_data.generate(root, CFG)
     return root
 
 
@@ -70,11 +71,11 @@ def test_rerun_resumes_and_another_config_is_refused(dataset):
     shards = sorted((dataset / "shards").glob("*.npz"))
     stamps = [os.stat(p).st_mtime_ns for p in shards]
     (shards[0]).unlink()
-    pdata.generate(dataset, CFG)
+    detector_data.generate(dataset, CFG)
     assert [os.stat(p).st_mtime_ns for p in shards[1:]] == stamps[1:]
     assert shards[0].exists()
     with pytest.raises(pdata.DatasetError, match="another config"):
-        pdata.generate(dataset, pdata.DataConfig(worlds=("island",), train_seeds=2, sizes_px=(SIZE,)))
+        detector_data.generate(dataset, pdata.DataConfig(worlds=("island",), train_seeds=2, sizes_px=(SIZE,)))
     with pytest.raises(pdata.DatasetError, match="no manifest"):
         pdata.load_split(dataset / "nothing", "train", SIZE)
 
@@ -99,7 +100,7 @@ def test_rectified_fisheye_windows_have_boxes_from_their_own_mask(tmp_path):
     cfg = pdata.DataConfig(
         worlds=("island",), train_seeds=1, val_seeds=0, train_placements=2, sizes_px=(), rectified=True
     )
-    pdata.generate(tmp_path, cfg)
+    detector_data.generate(tmp_path, cfg)
     assert pdata.window_keys(tmp_path) == ["fish160"]
     split = pdata.load_split(tmp_path, "train", "fish160", with_mask=True)
     assert split["size_px"] == 160 and split["rgb"].shape == (10, 160, 160, 3)
