@@ -10,9 +10,12 @@ import pytest
 import yaml
 
 from avsn.config import ConfigError, from_dict, load_yaml
-from avsn.sim.config import CurriculumConfig, WorldConfig
+from avsn.errors import TooManyPedestrians
+from avsn.limits import MAX_PEDESTRIANS
+from avsn.runtime.layout import load_layout
+from avsn.sim.config import CurriculumConfig, EpisodeConfig, SimConfig, WorldConfig
 from avsn.sim.layout import WORLD_NAMES, generate_layout, load_world, world_path
-from avsn.sim.simulator import Simulator
+from avsn.sim.simulator import NoFreePose, Simulator
 
 
 def _yaml(tmp_path, data):
@@ -115,3 +118,46 @@ def test_worlds_match_their_descriptions():
         closed = np.vstack([route, route[:1]])
         pts = np.concatenate([np.linspace(a, b, 50) for a, b in itertools.pairwise(closed)])
         assert np.linalg.norm(pts, axis=1).min() < 3.0
+
+
+def test_a_world_with_more_pedestrians_than_the_blocks_hold_is_refused_at_load(tmp_path):
+    data = _base()
+    data["pedestrians"].update(count=MAX_PEDESTRIANS + 1, routes=MAX_PEDESTRIANS + 1)
+    path = _yaml(tmp_path, data)
+    with pytest.raises(TooManyPedestrians) as err:
+        load_world(str(path))
+    msg = str(err.value)
+    assert (
+        str(path) in msg
+        and f"{MAX_PEDESTRIANS + 1} pedestrians" in msg
+        and f"at most {MAX_PEDESTRIANS}" in msg
+    )
+    assert isinstance(err.value, ConfigError)  # commands that validate configs up front exit 2 on it
+    # a world built in code is checked when the simulator gets it, before pybullet starts
+    cfg = from_dict(WorldConfig, data)
+    with pytest.raises(TooManyPedestrians, match="<WorldConfig>"):
+        Simulator(cfg)
+
+
+def test_the_layouts_pedestrian_fields_are_sized_by_the_one_limit():
+    blocks = load_layout().blocks
+    truth = blocks["world_truth"].fields
+    assert truth["ped_xy"].shape == (MAX_PEDESTRIANS, 2)
+    assert truth["ped_vel"].shape == (MAX_PEDESTRIANS, 2)
+    assert truth["closest_dist_m"].shape == (MAX_PEDESTRIANS,)
+
+
+def test_a_goal_that_cannot_be_placed_is_a_named_error_not_a_silent_pose():
+    cfg = SimConfig(episode=EpisodeConfig(goal_min_distance_m=500.0))  # farther than any world reaches
+    with Simulator("construction", cfg, world_seed=3, windows=()) as sim, pytest.raises(NoFreePose) as err:
+        sim.reset(7)
+    msg = str(err.value)
+    assert "'construction'" in msg and "layout seed 3" in msg and "reset seed 7" in msg and "goal" in msg
+
+
+def test_a_start_pose_that_cannot_be_found_is_a_named_error():
+    with Simulator("inspection", world_seed=1, windows=()) as sim:
+        sim.reset(0)
+        sim.rover.collides = lambda *a, **k: True  # every candidate pose collides
+        with pytest.raises(NoFreePose, match=r"rover's start.*500 tries"):
+            sim.reset(5)
