@@ -1,6 +1,6 @@
 """The ``rl`` runtime role: a policy (loaded by name) drives the rover from ``r1_observation``.
 
-ARCHITECTURE.md "Processes" and "Policies"; CONTRACT2.md "Policy inputs". Triggered by each
+docs/architecture.md "Policies" and "Contracts" (the policy inputs). Triggered by each
 ``r1_observation``; the policy's ``act`` reads one flat mapping built exactly as
 :func:`avsn.agent.policy.policy_inputs` builds it in one process: the observation fields, plus
 ``lidar_m`` (``lidar_scan.ranges_m``), ``pose``, ``goal_xy`` and ``sim_time_s`` (``robot_state``)

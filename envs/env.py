@@ -46,7 +46,8 @@ from avsn.perception.pipeline import Perception, observation, rectified_view
 from avsn.perception.view import WindowView
 from avsn.sim.config import CurriculumConfig, SimConfig, WorldConfig
 from avsn.sim.layout import load_world
-from avsn.sim.simulator import Simulator, StepResult, step_info
+from avsn.sim.results import StepResult, step_info
+from avsn.sim.simulator import Simulator
 
 CameraPath = Literal["fast", "fisheye"]
 WORLD_ENV_IDS = {"inspection": "avsn/Inspection-v0", "island": "avsn/Island-v0",

@@ -107,7 +107,7 @@ class SimulatorSource:
         return dict(info["sensors"]), info
 
     def _info(self, r, command):
-        from avsn.sim.simulator import step_info
+        from avsn.sim.results import step_info
 
         return step_info(r, command, self._base)
 

@@ -1,4 +1,4 @@
-"""The ``frame_acquisition`` and ``fusion`` runtime roles (ARCHITECTURE.md "Data flow", paper 3.3.3).
+"""The ``frame_acquisition`` and ``fusion`` runtime roles (docs/architecture.md "Data flow", paper 3.3.3).
 
 Thin adapters: the per-frame work is :mod:`avsn.perception.pipeline`, the very functions the
 gymnasium environment calls, so in lockstep both give byte-identical observations.

@@ -1,6 +1,6 @@
 """The shared-memory layout: ``shm_layout.yaml`` parsed, validated and turned into byte offsets.
 
-ARCHITECTURE.md "Block protocol" fixes the binary form of a block; this module holds the
+docs/runtime.md "The block protocol" fixes the binary form of a block; this module holds the
 declaration side of it. :func:`load_layout` reads the YAML, checks every block (known dtype,
 positive integer shape, a writer, a ``max_age_ms``, no duplicate names, the right ``version``) and
 computes for each block a :class:`BlockSpec` with its header size, slot size, field offsets and a

@@ -1,6 +1,6 @@
 """The process role: a class with setup / step / teardown, and the one loop that runs it.
 
-ARCHITECTURE.md "Processes and the supervisor" and "Clocks". A role declares the blocks it reads
+docs/runtime.md "Roles" and "Clocks". A role declares the blocks it reads
 (``inputs``, with the ``required`` ones), the blocks it writes (``outputs``) and how it is driven:
 
 * rate-driven (``trigger is None``): a source, stepped at ``rate_hz`` on an absolute schedule;

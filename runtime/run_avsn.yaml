@@ -1,4 +1,4 @@
-# The AVSN pipeline in the Inspection world (ARCHITECTURE.md "Data flow"): the default run of
+# The AVSN pipeline in the Inspection world (docs/architecture.md "Data flow"): the default run of
 # `avsn-supervisor start`. sim renders the fisheye and drives the rover; frame_acquisition passes
 # the camera frame on; fusion rectifies the selected window and builds the observation; rl drives
 # with the scripted goal_seek_scan policy (agent/scripted.py: goal-seeking with window scanning,

@@ -1,5 +1,5 @@
-# The one declaration of every shared-memory block of the AVSN pipeline (ARCHITECTURE.md,
-# "Block protocol"; shapes agreed in CONTRACT.md). Loaded by avsn.runtime.load_layout, which
+# The one declaration of every shared-memory block of the AVSN pipeline (docs/runtime.md,
+# "The layout"; shapes: docs/architecture.md, "Contracts"). Loaded by avsn.runtime.load_layout, which
 # refuses unknown dtypes, bad shapes, duplicate names, a missing writer and a wrong version.
 #
 # Each block: writer (the one role that writes it), max_age_ms (how old its data may be, measured
@@ -29,7 +29,7 @@ blocks:
   camera_raw:
     writer: sim
     max_age_ms: 200
-    doc: "the simulated fisheye camera: equidistant, 160 deg across 640 px (CONTRACT.md)"
+    doc: "the simulated fisheye camera: equidistant, 160 deg across 640 px (avsn.camera_model)"
     fields:
       rgb: {dtype: uint8, shape: [640, 640, 3]}
       depth_m: {dtype: float32, shape: [640, 640], doc: "range along the ray, metres"}
@@ -70,8 +70,8 @@ blocks:
     max_age_ms: 200
     doc: "ground truth for evaluation; no policy reads it"
     fields:
-      ped_xy: {dtype: float32, shape: [3, 2], doc: "metres, padded to 3"}
-      ped_vel: {dtype: float32, shape: [3, 2], doc: "m/s, padded to 3"}
+      ped_xy: {dtype: float32, shape: [3, 2], doc: "metres, padded to avsn.limits.MAX_PEDESTRIANS = 3"}
+      ped_vel: {dtype: float32, shape: [3, 2], doc: "m/s, padded to avsn.limits.MAX_PEDESTRIANS = 3"}
       ped_count: {dtype: int32, shape: []}
       closest_dist_m: {dtype: float32, shape: [3], doc: "robot-pedestrian, surface to surface"}
       contact_count: {dtype: int32, shape: [], doc: "robot contacts this step"}

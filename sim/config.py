@@ -2,7 +2,7 @@
 
 Defaults carry the paper's constants: reward (section 3.3.1, eq. 5 and 6),
 episode timing (3.3.1: 6000 steps; 4: 207 s goal timeout), the 306-beam LiDAR
-(3.6) and the camera of CONTRACT.md. A world (section 3.3.2) is one YAML file
+(3.6) and the camera of avsn.camera_model. A world (section 3.3.2) is one YAML file
 under ``avsn/sim/worlds/`` parsed into :class:`WorldConfig`.
 """
 

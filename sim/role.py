@@ -1,6 +1,6 @@
 """The ``sim`` runtime role: the pybullet world as the pipeline's camera, robot and ground truth.
 
-A thin adapter (ARCHITECTURE.md "Processes"): :class:`~avsn.sim.role_core.SimRoleCore` does the
+A thin adapter (docs/runtime.md "Roles"): :class:`~avsn.sim.role_core.SimRoleCore` does the
 work and returns the field dicts; this class moves them in and out of blocks. It writes
 ``camera_raw``, ``robot_state``, ``lidar_scan`` and ``world_truth`` once per control step, all with
 the same ``frame_id`` and ``capture_ns`` (the render time), and drives the rover with the command in

@@ -5,7 +5,7 @@ The runtime's role adapter (written once avsn.runtime lands) only has to: call
 None), ask :meth:`ready`, call :meth:`advance`, and write the returned blocks
 with the frame's ``frame_id`` and ``capture_ns``.
 
-Clocks (ARCHITECTURE.md):
+Clocks (docs/runtime.md, "Clocks"):
 - ``realtime``: the role runs at the control rate; each turn advances one step
   under the latest fresh action, or under zero velocity when it is stale.
 - ``lockstep``: the simulator advances only when ``r1_action`` answers the
@@ -23,6 +23,7 @@ import time
 from typing import Literal
 
 from avsn.sim.config import SimConfig, WorldConfig
+from avsn.sim.results import StepResult
 from avsn.sim.role_io import (
     MotionCommand,
     camera_raw_fields,
@@ -31,7 +32,7 @@ from avsn.sim.role_io import (
     robot_state_fields,
     world_truth_fields,
 )
-from avsn.sim.simulator import Simulator, StepResult
+from avsn.sim.simulator import Simulator
 
 Clock = Literal["realtime", "lockstep"]
 

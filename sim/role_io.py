@@ -1,4 +1,4 @@
-"""The pure data layer of the ``sim`` runtime role (ARCHITECTURE.md, CONTRACT.md).
+"""The pure data layer of the ``sim`` runtime role (docs/architecture.md, "Contracts").
 
 Turns one simulator step into the exact field dicts of the blocks the sim role
 writes (``camera_raw``, ``robot_state``, ``lidar_scan``, ``world_truth``), with
@@ -18,7 +18,7 @@ import numpy as np
 from avsn import camera_model as cm
 from avsn.action_codec import pan_chosen
 from avsn.limits import MAX_PEDESTRIANS
-from avsn.sim.simulator import StepResult
+from avsn.sim.results import StepResult
 
 LIDAR_BEAMS = 306
 

@@ -1,4 +1,4 @@
-"""The camera contract: equidistant fisheye and the five pinhole windows (CONTRACT.md)."""
+"""The camera contract: equidistant fisheye and the five pinhole windows (docs/architecture.md, "Contracts")."""
 
 from __future__ import annotations
 

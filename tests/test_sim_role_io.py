@@ -1,4 +1,4 @@
-"""Block fields of the sim role (dtypes and shapes of CONTRACT.md) and the stale -> stop rule."""
+"""Block fields of the sim role (dtypes and shapes of shm_layout.yaml) and the stale -> stop rule."""
 
 from __future__ import annotations
 

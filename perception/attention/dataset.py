@@ -1,4 +1,4 @@
-"""The attention dataset on disk: memory-mapped arrays and a manifest (paper 3.1; CONTRACT3.md).
+"""The attention dataset on disk: memory-mapped arrays and a manifest (paper 3.1; docs/attention.md).
 
 One directory holds
 

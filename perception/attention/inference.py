@@ -1,10 +1,10 @@
-"""Heatmap prediction with trained attention weights (CONTRACT3.md; paper 3.3.3, 3.4).
+"""Heatmap prediction with trained attention weights (docs/attention.md; paper 3.3.3, 3.4).
 
     predictor = HeatmapPredictor.load()                     # the shipped cpu-preset weights
     heat = predictor.predict(rgb, mask)                     # rgb uint8 [T,320,320,3], mask uint8 [T,320,320]
                                                             # -> float32 [320,320] in [0,1]
 
-Frames are oldest first (t-2.0 ... t s, CONTRACT3.md), as ``frames.model_frame`` and
+Frames are oldest first (t-2.0 ... t s, docs/attention.md), as ``frames.model_frame`` and
 ``frames.box_mask`` make them. Runs under ``torch.no_grad`` in eval mode; it does not change the
 caller's torch thread count (one thread is enough for the cpu preset: docs/attention.md).
 """

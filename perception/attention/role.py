@@ -1,4 +1,4 @@
-"""The ``attention_inference`` runtime role (ARCHITECTURE.md "Data flow", paper 3.3.3-3.4).
+"""The ``attention_inference`` runtime role (docs/architecture.md "Data flow", paper 3.3.3-3.4).
 
 Triggered by every ``fisheye_frame``: it rectifies the center window (always the center: the
 model needs one consistent view over time), detects persons there and pushes the frame into the
