@@ -16,9 +16,14 @@ Paper sections 3.3.3, 3.3.4 and 3.4. The pieces, each usable on its own:
   ``fusion`` role both call;
 - :mod:`~avsn.perception.roles`: the ``frame_acquisition`` and ``fusion`` runtime roles, with the
   video-file and camera sources of :mod:`~avsn.perception.sources`;
-- commands: ``python -m avsn.envs.fusion_stats`` (fusion statistics), ``python -m
-  avsn.envs.perception_bench`` (speed).
+- :mod:`~avsn.perception.attention`: the attention model (dataset format, network, training,
+  inference, the ``attention_inference`` role); :mod:`~avsn.perception.persondet`: the learned
+  person detector (dataset format, network, training, export).
 
-Nothing here imports pybullet: the camera numbers come from the pure-numpy
-:mod:`avsn.camera_model`.
+It imports the bottom layer (the camera numbers of the pure-numpy :mod:`avsn.camera_model`) and
+``avsn.runtime`` only: never the simulator or the agent, and nothing here imports pybullet.
+What drives the simulator through the perception lives in :mod:`avsn.envs`: the gymnasium
+environments, the dataset recorders (``avsn-dataset attention``, ``avsn-dataset detector``), the
+detector's evaluation, the fusion statistics (``python -m avsn.envs.fusion_stats``) and the
+perception benchmark (``python -m avsn.envs.perception_bench``).
 """
