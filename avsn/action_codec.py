@@ -1,4 +1,4 @@
-"""The one encoder/decoder of AVSN's Discrete(180) action (paper section 3.4; docs/architecture.md, "Contracts").
+"""The one encoder/decoder of AVSN's Discrete(180) action (paper 3.4; docs/architecture.md).
 
     Discrete(180) = (5 speeds x 12 heading offsets) x 3 pans
     index = (speed_i * 12 + heading_i) * 3 + pan_i

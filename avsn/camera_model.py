@@ -1,4 +1,4 @@
-"""The camera model shared by simulation and perception (paper section 3.4; docs/architecture.md, "Contracts").
+"""The camera model shared by simulation and perception (paper 3.4; docs/architecture.md).
 
 Pure numpy, no pybullet: perception builds its fisheye LUT bank from these very
 numbers, and the simulator renders its fast-path windows with exactly the same

@@ -1,4 +1,4 @@
-"""The 180-way action codec (docs/architecture.md, "Contracts") by hand-computed examples and a full round trip."""
+"""The 180-way action codec (docs/architecture.md) by hand-computed examples and a full round trip."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The camera contract: equidistant fisheye and the five pinhole windows (docs/architecture.md, "Contracts")."""
+"""The camera contract: equidistant fisheye and the five pinhole windows (docs/architecture.md)."""
 
 from __future__ import annotations
 
