@@ -2,7 +2,7 @@
 
 docs/architecture.md "Policies" and "Contracts" (the policy inputs). Triggered by each
 ``r1_observation``; the policy's ``act`` reads one flat mapping built exactly as
-:func:`avsn.agent.policy.policy_inputs` builds it in one process: the observation fields, plus
+:func:`avsn.command.policy_inputs` builds it in one process: the observation fields, plus
 ``lidar_m`` (``lidar_scan.ranges_m``), ``pose``, ``goal_xy`` and ``sim_time_s`` (``robot_state``)
 when the policy's ``inputs`` name them (only those blocks are attached). The command goes to
 ``r1_action`` answering the observation's frame (lockstep advances on it).

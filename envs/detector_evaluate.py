@@ -30,6 +30,7 @@ from avsn.perception.persondet import metrics
 from avsn.perception.persondet.boxes import person_boxes
 from avsn.perception.persondet.data import DataConfig, load_split, read_manifest
 from avsn.perception.persondet.detector import LearnedDetector
+from avsn.perception.persondet.metrics import run_detector
 from avsn.perception.pipeline import rectified_view
 from avsn.perception.view import WindowView
 from avsn.sim.simulator import Simulator
@@ -37,17 +38,6 @@ from avsn.sim.simulator import Simulator
 log = logging.getLogger("avsn.persondet.evaluate")
 
 SIM_NOISE = {"miss_prob": 0.1, "jitter_frac": 0.1}
-
-
-def run_detector(det: Detector, split: dict, limit: int | None = None, desc: str = "") -> metrics.Counts:
-    counts = metrics.Counts()
-    n = len(split["rgb"]) if limit is None else min(limit, len(split["rgb"]))
-    det.reset(0)
-    for i in tqdm(range(n), desc=desc, leave=False):
-        view = WindowView(split["rgb"][i], None, split["pid"][i])
-        d = det.detect(view)
-        counts += metrics.match(d.boxes, d.scores, metrics.ground_truth(split["boxes"][i], split["size_px"]))
-    return counts
 
 
 def rectified_split(data: str, placements: int, seed: int = 0) -> dict:

@@ -3,7 +3,7 @@
 They are named in :data:`avsn.registry.EPISODE_SOURCES` (``env``, ``sim``).
 
 A source has ``reset(seed) -> (inputs, info)`` and ``step(cmd) -> (inputs, info)``: ``inputs`` is the
-flat policy-input mapping (:func:`avsn.agent.policy.policy_inputs`), ``info`` the environment's info
+flat policy-input mapping (:func:`avsn.command.policy_inputs`), ``info`` the environment's info
 dict of the contract (``sensors``, ``truth``, ``events``, ``command``, ``reward_terms``).
 
 - :class:`EnvSource` steps :class:`avsn.envs.env.AVSNEnv` through ``step_command`` (the default):

@@ -155,6 +155,18 @@ def test_every_module_imports_only_its_own_part_and_the_layers_below():
     assert not found, "imports against the layering:\n" + "\n".join(found)
 
 
+def test_every_project_import_names_a_module_that_exists():
+    """A moved module leaves no import of its old path behind (lazy ones included)."""
+    files = module_files()
+    known = set(files)
+    missing = []
+    for name, path in files.items():
+        for target, line in imports_of(path.read_text(), name, path.name == "__init__.py", known):
+            if target.split(".")[0] == "avsn" and target not in known:
+                missing.append(f"{name} (line {line}) imports {target}, which does not exist")
+    assert not missing, "\n".join(missing)
+
+
 def test_no_import_circle_among_the_modules():
     cycle = find_cycle(import_graph())
     assert cycle is None, "import circle: " + " -> ".join(cycle)

@@ -38,14 +38,13 @@ def calibrate(weights: str | Path, data: list[str | Path]) -> dict:
     from . import metrics
     from .data import load_split, window_keys
     from .detector import LearnedDetector
-    from .evaluate import run_detector
 
     det = LearnedDetector(weights, score_threshold=0.05)
     counts = metrics.Counts()
     for root in data:
         for key in window_keys(root):
             split = load_split(root, "val", key, with_mask=True)
-            counts += run_detector(det, split, desc=f"calibrate {key}")
+            counts += metrics.run_detector(det, split, desc=f"calibrate {key}")
     return metrics.balanced_threshold(metrics.pr_curve(counts))
 
 

@@ -21,7 +21,10 @@ import dataclasses
 import itertools
 
 import numpy as np
+from tqdm import tqdm
 
+from ..detectors import Detector
+from ..view import WindowView
 from .boxes import ioa_matrix, iou_matrix
 
 IOU_THRESHOLD = 0.5
@@ -169,3 +172,15 @@ def balanced_threshold(curve: list[dict]) -> dict:
     if not curve:
         raise ValueError("balanced_threshold: empty precision-recall curve")
     return max(curve, key=lambda p: (min(p["precision"], p["recall"]), p["threshold"]))
+
+
+def run_detector(det: Detector, split: dict, limit: int | None = None, desc: str = "") -> Counts:
+    """The counts of ``det`` over the first ``limit`` windows of a ``load_split`` result."""
+    counts = Counts()
+    n = len(split["rgb"]) if limit is None else min(limit, len(split["rgb"]))
+    det.reset(0)
+    for i in tqdm(range(n), desc=desc, leave=False):
+        view = WindowView(split["rgb"][i], None, split["pid"][i])
+        d = det.detect(view)
+        counts += match(d.boxes, d.scores, ground_truth(split["boxes"][i], split["size_px"]))
+    return counts
