@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import random
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +72,8 @@ def load_weights(path: str | Path, kind: str, versions: tuple[int, ...] = (1,)) 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such weights file")
+    if not zipfile.is_zipfile(path):  # torch.save writes a zip archive; anything else is not ours
+        raise CheckpointFormatError(f"{path}: not a readable torch file; expected a {kind!r} weights file")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises UnpicklingError (or RuntimeError) for a file holding code

@@ -8,19 +8,12 @@ import pytest
 import torch
 from attention_model_data import write_tiny_dataset
 
+from avsn.checkpoint import seed_everything
 from avsn.perception.attention import metrics
+from avsn.perception.attention.batches import batch_indices, gather, open_split, to_tensors
 from avsn.perception.attention.losses import attention_loss
 from avsn.perception.attention.net import AttentionNet, make_config
-from avsn.perception.attention.train import (
-    CHECKPOINT,
-    TrainConfig,
-    Trainer,
-    batch_indices,
-    gather,
-    main,
-    open_split,
-    to_tensors,
-)
+from avsn.perception.attention.train import CHECKPOINT, TrainConfig, Trainer, main
 
 
 @pytest.fixture(scope="module")
@@ -75,9 +68,11 @@ def _cfg(data, out, **kw):
 
 
 def test_resume_reproduces_the_next_step_exactly(data, tmp_path):
+    seed_everything(_cfg(data, tmp_path).seed)  # as main() does, once per process
     straight = Trainer(_cfg(data, tmp_path / "straight"))
     straight.run(until=4)
 
+    seed_everything(_cfg(data, tmp_path).seed)  # a second process
     first = Trainer(_cfg(data, tmp_path / "split"))
     first.run(until=3)  # stops and saves at step 3
     del first

@@ -29,8 +29,8 @@ import numpy as np
 import torch
 
 from . import baselines, weights
+from .batches import open_split, predict_batches
 from .metrics import MetricSums, dice, has_person, peak_distance
-from .train import open_split, predict_batches
 
 log = logging.getLogger("avsn.perception.attention")
 
@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
-    from .train import TrainError
+    from .batches import TrainError
 
     try:
         res = evaluate(

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import random
 import sys
 import time
 from dataclasses import dataclass, field, fields, replace
@@ -30,13 +29,22 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from avsn.checkpoint import (
+    CheckpointFormatError,
+    load_resume,
+    restore_rng,
+    rng_state,
+    save_atomic,
+    seed_everything,
+)
 from avsn.config import ConfigError, from_dict, load_yaml, override, to_dict
 
 from ..schedules import warmup_cosine
 from . import weights
+from .batches import TrainError, batch_indices, flip_lr, gather, open_split, predict_batches, to_tensors
 from .losses import attention_loss
 from .metrics import MetricSums
-from .net import AttentionNet, NetConfig, count_parameters, make_config, normalize
+from .net import AttentionNet, NetConfig, count_parameters, make_config
 
 log = logging.getLogger("avsn.perception.attention")
 
@@ -81,83 +89,16 @@ class TrainConfig:
 RUN_CONTROL = {"out", "log_every", "save_every_s", "threads", "tensorboard", "progress"}
 
 
-class TrainError(RuntimeError):
-    """The run directory or the dataset cannot be used as asked."""
-
-
 def lr_factor(step: int, warmup: int, total: int, min_ratio: float = 0.0) -> float:
     """Warmup then cosine to ``min_ratio`` at update ``total - 1`` (:mod:`avsn.perception.schedules`)."""
     return warmup_cosine(step, warmup, total, min_ratio)
-
-
-def batch_indices(num_samples: int, batch_size: int, seed: int, step: int) -> np.ndarray:
-    """Sample indices [B] of update ``step``: epoch e = step // (N // B) walks a permutation seeded
-    by (seed, e), so any step's batch is known without replaying the ones before it."""
-    per_epoch = num_samples // batch_size
-    if per_epoch < 1:
-        raise TrainError(f"{num_samples} training samples cannot fill one batch of {batch_size}")
-    epoch, j = divmod(step, per_epoch)
-    perm = np.random.default_rng([seed, epoch]).permutation(num_samples)
-    return np.sort(perm[j * batch_size : (j + 1) * batch_size])
-
-
-def to_tensors(batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Dataset batch (uint8 rgb [B,T,H,W,3], mask [B,T,H,W], float target [B,H,W]) -> model inputs."""
-    rgb, mask = normalize(
-        torch.from_numpy(np.ascontiguousarray(batch["rgb"])), torch.from_numpy(batch["mask"])
-    )
-    return rgb, mask, torch.from_numpy(np.ascontiguousarray(batch["target"], np.float32))
-
-
-def flip_lr(rgb, mask, target, which: np.ndarray):
-    """Mirror the samples selected by bool ``which`` [B] along the image width."""
-    if not which.any():
-        return rgb, mask, target
-    sel = torch.from_numpy(which)
-    rgb, mask, target = rgb.clone(), mask.clone(), target.clone()
-    rgb[sel] = rgb[sel].flip(-1)
-    mask[sel] = mask[sel].flip(-1)
-    target[sel] = target[sel].flip(-1)
-    return rgb, mask, target
-
-
-def gather(ds, indices: np.ndarray) -> dict:
-    """Stack ``ds.sample(i)`` over ``indices`` (the dataset's public per-sample API)."""
-    samples = [ds.sample(int(i)) for i in indices]
-    return {k: np.stack([s[k] for s in samples]) for k in samples[0]}
-
-
-def open_split(root: str, split: str):
-    from .dataset import AttentionDataset, DatasetError
-
-    try:
-        return AttentionDataset(root, split)
-    except DatasetError as e:
-        raise TrainError(str(e)) from e
-
-
-@torch.no_grad()
-def predict_batches(model: AttentionNet, ds, indices: np.ndarray, batch_size: int):
-    """Yield (prediction, target, batch) as float32 numpy [b,H,W] over ``indices`` of ``ds``."""
-    was_training = model.training
-    model.eval()
-    try:
-        for start in range(0, len(indices), batch_size):
-            batch = gather(ds, indices[start : start + batch_size])
-            rgb, mask, target = to_tensors(batch)
-            yield model(rgb, mask).numpy(), target.numpy(), batch
-    finally:
-        model.train(was_training)
 
 
 class Trainer:
     def __init__(self, cfg: TrainConfig):
         self.cfg = cfg
         self.out = Path(cfg.out)
-        torch.set_num_threads(cfg.threads)
-        random.seed(cfg.seed)
-        np.random.seed(cfg.seed)
-        torch.manual_seed(cfg.seed)
+        # global torch/numpy state (seed, threads) is the entry point's: main() sets it once
         self.net_cfg: NetConfig = make_config(cfg.preset, cfg.net_overrides)
         self.train_ds = open_split(cfg.data, "train")
         self.val_ds = open_split(cfg.data, "val")
@@ -228,21 +169,18 @@ class Trainer:
             step=self.step,
             wall_s=self.wall_s,
             train_config=to_dict(self.cfg),
-            rng={
-                "torch": torch.get_rng_state(),
-                "numpy_global": np.random.get_state(),
-                "python": random.getstate(),
-            },
+            rng=rng_state(),
         )
         return state
 
     def save(self) -> Path:
-        path = weights.save_atomic(self.state_dict(), self.out / CHECKPOINT)
-        weights.save_atomic(weights.record(self.model, self.cfg.preset, self.meta()), self.out / WEIGHTS)
+        path = save_atomic(self.state_dict(), self.out / CHECKPOINT)
+        save_atomic(weights.record(self.model, self.cfg.preset, self.meta()), self.out / WEIGHTS)
         return path
 
     def load(self, path: str | Path) -> None:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        """Continue from this run's own checkpoint (it may unpickle: only ever RUNDIR/checkpoint.pt)."""
+        ckpt = load_resume(path, weights.FORMAT, (weights.VERSION,))
         if from_dict(NetConfig, ckpt["net_config"]) != self.net_cfg:
             raise TrainError(f"{path}: checkpoint holds another network configuration")
         self.model.load_state_dict(ckpt["model"])
@@ -250,10 +188,7 @@ class Trainer:
         self.sched.load_state_dict(ckpt["scheduler"])
         self.step, self.wall_s = int(ckpt["step"]), float(ckpt["wall_s"])
         self.last_val = ckpt["meta"].get("val", {})
-        r = ckpt["rng"]
-        torch.set_rng_state(r["torch"])
-        np.random.set_state(r["numpy_global"])
-        random.setstate(r["python"])
+        restore_rng(ckpt["rng"])
         self._truncate_metrics()
 
     def _truncate_metrics(self) -> None:
@@ -389,16 +324,18 @@ def main(argv: list[str] | None = None) -> int:
             if not ckpt.is_file():
                 raise TrainError(f"--resume: no {ckpt}")
             saved = from_dict(
-                TrainConfig, torch.load(ckpt, map_location="cpu", weights_only=False)["train_config"]
+                TrainConfig, load_resume(ckpt, weights.FORMAT, (weights.VERSION,))["train_config"]
             )
             cfg = resume_config(saved, cfg, given)
         elif ckpt.exists():
             raise TrainError(f"{ckpt} exists; pass --resume to continue that run, or choose another --out")
+        torch.set_num_threads(cfg.threads)
+        seed_everything(cfg.seed)  # a resumed run then restores the saved RNG states
         trainer = Trainer(cfg)
         if args.resume:
             trainer.load(ckpt)
             log.info("resumed %s at step %d", ckpt, trainer.step)
-    except (ConfigError, TrainError) as e:
+    except (ConfigError, TrainError, CheckpointFormatError) as e:
         print(f"avsn-train attention: {e}", file=sys.stderr)
         return 2
     log.info("train config %s", json.dumps(to_dict(cfg)))

@@ -1,19 +1,21 @@
 """The attention model's weight files: what they hold, how they are written and checked on load.
 
-A weights file (``torch.save`` of a plain dict) holds ``format`` ("avsn.attention"), ``version``,
-``preset``, ``net_config`` (the full NetConfig as data, so a file builds its own network even if
-presets.yaml changes later), ``model`` (the state dict) and ``meta`` (step, validation figures, the
-training config and the dataset command). Training checkpoints hold the same keys plus the
-optimizer, scheduler and RNG state, so either kind loads for inference.
+A weights file (``torch.save`` of a plain dict: tensors and plain data only) holds ``format``
+("avsn.attention"), ``version``, ``preset``, ``net_config`` (the full NetConfig as data, so a file
+builds its own network even if presets.yaml changes later), ``model`` (the state dict) and
+``meta`` (step, validation figures, the training config and the dataset command). It is read with
+:func:`avsn.checkpoint.load_weights` (``weights_only=True``): a file that would run code is
+refused. A training run's ``checkpoint.pt`` holds the same keys plus the optimizer, scheduler and
+RNG state; only the trainer's resume reads it (:func:`avsn.checkpoint.load_resume`), inference
+reads the ``weights.pt`` written beside it at every save.
 """
 
 from __future__ import annotations
 
-import os
+import pickle
 from pathlib import Path
 
-import torch
-
+from avsn.checkpoint import CheckpointFormatError, load_weights, stamp
 from avsn.config import ConfigError, from_dict, to_dict
 
 from .net import AttentionNet, NetConfig
@@ -34,24 +36,16 @@ class WeightsNotFoundError(WeightsError, FileNotFoundError):
 
 def record(model: AttentionNet, preset: str, meta: dict | None = None) -> dict:
     """The dict a weights file holds."""
-    return {
-        "format": FORMAT,
-        "version": VERSION,
-        "preset": preset,
-        "net_config": to_dict(model.cfg),
-        "model": {k: v.detach().clone() for k, v in model.state_dict().items()},
-        "meta": dict(meta or {}),
-    }
-
-
-def save_atomic(obj: dict, path: str | Path) -> Path:
-    """torch.save to ``path`` through a temporary file, so a crash never leaves half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-    return path
+    return stamp(
+        FORMAT,
+        VERSION,
+        {
+            "preset": preset,
+            "net_config": to_dict(model.cfg),
+            "model": {k: v.detach().clone() for k, v in model.state_dict().items()},
+            "meta": dict(meta or {}),
+        },
+    )
 
 
 def load(path: str | Path, preset: str | None = None) -> tuple[AttentionNet, dict]:
@@ -62,17 +56,16 @@ def load(path: str | Path, preset: str | None = None) -> tuple[AttentionNet, dic
     if not path.is_file():
         raise WeightsNotFoundError(
             f"{path}: no attention weights file; train one with `avsn-train attention` "
-            f"(docs/attention.md) or pass the path of a checkpoint.pt / weights.pt"
+            f"(docs/attention.md) or pass the path of a run's weights.pt"
         )
     try:
-        data = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # torch raises many types for a corrupt or foreign file
+        data = load_weights(path, FORMAT, (VERSION,))
+    except CheckpointFormatError as e:  # not torch, another format or version, or a file holding code
+        refused = "refused" in str(e)
+        hint = " (a run's checkpoint.pt is for --resume; pass the weights.pt beside it)" if refused else ""
+        raise WeightsError(f"{e}{hint}") from e
+    except (pickle.UnpicklingError, RuntimeError, EOFError) as e:  # a damaged torch archive
         raise WeightsError(f"{path}: not a readable torch file ({type(e).__name__}: {e})") from e
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        got = data.get("format") if isinstance(data, dict) else type(data).__name__
-        raise WeightsError(f"{path}: format {got!r}, expected an attention weights file ({FORMAT!r})")
-    if data.get("version") != VERSION:
-        raise WeightsError(f"{path}: weights version {data.get('version')!r}, this code reads {VERSION}")
     if preset is not None and data.get("preset") != preset:
         raise WeightsError(f"{path}: weights of preset {data.get('preset')!r}, expected preset {preset!r}")
     try:

@@ -15,15 +15,18 @@ from pathlib import Path
 
 import torch
 
+from avsn.checkpoint import load_resume
 from avsn.config import from_dict
 
 from .net import PersonNet
-from .train import TrainConfig
+from .train import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, TrainConfig
 from .weights import save_weights
 
 
 def export(checkpoint: str | Path, weights: str | Path, score_threshold: float | None = None) -> None:
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    """``checkpoint``: a training run's own RUNDIR/checkpoint.pt (read with unpickling: only
+    export checkpoints your own runs wrote)."""
+    ckpt = load_resume(checkpoint, CHECKPOINT_FORMAT, (CHECKPOINT_VERSION,))
     cfg = from_dict(TrainConfig, ckpt["config"])
     model = PersonNet(cfg.net)
     model.load_state_dict(ckpt["model"])

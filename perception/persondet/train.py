@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from avsn.checkpoint import CheckpointFormatError, load_resume, save_atomic, stamp
 from avsn.config import from_dict, load_yaml, override, to_dict
 
 from ..schedules import warmup_cosine
@@ -33,9 +34,12 @@ from .losses import detection_loss
 from .net import STRIDE, NetConfig, PersonNet, normalize
 from .preprocess import resize_window
 from .targets import make_targets
-from .weights import save_weights
+from .weights import WeightsError, load_weights, save_weights
 
 log = logging.getLogger("avsn.persondet.train")
+
+CHECKPOINT_FORMAT = "avsn-persondet-checkpoint"  # RUNDIR/checkpoint.pt (resume only)
+CHECKPOINT_VERSION = 1
 
 
 class TrainError(RuntimeError):
@@ -48,7 +52,7 @@ class TrainConfig:
     photometric: PhotometricConfig = dataclasses.field(default_factory=PhotometricConfig)
     sizes_px: tuple[int, ...] = (160, 96)  # which rendered windows of the data to train on
     rectified: bool = True  # and the rectified fisheye windows ("fish160") where the data has them
-    init_from: str | None = None  # start from these weights (a checkpoint or weights file)
+    init_from: str | None = None  # start from these weights (a person_detector.pt; export a checkpoint first)
     min_pixels: int = 12  # persons with fewer visible pixels are no positives (the sim rule)
     batch_size: int = 32
     steps: int = 3000
@@ -132,22 +136,22 @@ def train(
 ) -> Path | None:
     """Train (or resume) in ``out``; returns the exported weights file, or None when ``stop_at``
     (a step count, for splitting a run into sessions) ended this call before ``cfg.steps``."""
-    torch.set_num_threads(cfg.threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / "checkpoint.pt"
-    torch.manual_seed(cfg.seed)
-    model = PersonNet(cfg.net)
+    with torch.random.fork_rng(devices=[]):  # the initial weights follow cfg.seed; global state is untouched
+        torch.manual_seed(cfg.seed)
+        model = PersonNet(cfg.net)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     rng = np.random.default_rng(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
     step = 0
-    if cfg.init_from and not ckpt_path.exists():
-        blob = torch.load(cfg.init_from, map_location="cpu", weights_only=False)
-        model.load_state_dict(blob["model"] if "model" in blob else blob["state_dict"])
+    if cfg.init_from and not ckpt_path.exists():  # a weights file someone may have been given
+        init, _ = load_weights(cfg.init_from)
+        model.load_state_dict(init.state_dict())
         log.info("initialized from %s", cfg.init_from)
-    if ckpt_path.exists():
-        ckpt = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+    if ckpt_path.exists():  # this run's own checkpoint: the only file read with unpickling
+        ckpt = load_resume(ckpt_path, CHECKPOINT_FORMAT, (CHECKPOINT_VERSION,))
         if ckpt["config"] != to_dict(cfg):
             raise TrainError(f"{ckpt_path} was made with another config; use another --out to start afresh")
         model.load_state_dict(ckpt["model"])
@@ -179,15 +183,9 @@ def train(
         raise TrainError(f"{data}: {len(images.rgb)} training windows, fewer than one batch")
 
     def save(step: int) -> None:
-        blob = {
-            "model": model.state_dict(),
-            "optimizer": opt.state_dict(),
-            "rng": _rng_state(rng, gen),
-            "step": step,
-            "config": to_dict(cfg),
-        }
-        torch.save(blob, out / "checkpoint.pt.tmp")
-        (out / "checkpoint.pt.tmp").replace(ckpt_path)
+        body = {"model": model.state_dict(), "optimizer": opt.state_dict(), "rng": _rng_state(rng, gen)}
+        body.update(step=step, config=to_dict(cfg))
+        save_atomic(stamp(CHECKPOINT_FORMAT, CHECKPOINT_VERSION, body), ckpt_path)
 
     metrics_log = (out / "metrics.jsonl").open("a")
     model.train()
@@ -250,10 +248,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [persondet-train] %(levelname)s %(message)s")
     cfg = load_yaml(TrainConfig, args.config) if args.config else from_dict(TrainConfig, {})
     cfg = override(cfg, args.set)
+    torch.set_num_threads(cfg.threads)
     try:
         command = " ".join(["avsn-train", "detector", *sys.argv[2:]])
         train(args.data, args.out, cfg, command=command, stop_at=args.stop_at)
-    except TrainError as e:
+    except (TrainError, CheckpointFormatError, WeightsError) as e:
         log.error("%s", e)
         return 2
     return 0

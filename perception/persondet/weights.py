@@ -1,15 +1,18 @@
 """The shipped weights file: format tag, version, net config, parameters, decoding threshold.
 
 A training checkpoint (with optimizer state) is exported to this smaller form for shipping;
-:func:`load_weights` refuses files of another format or version with :class:`WeightsError`.
+:func:`load_weights` reads it with :func:`avsn.checkpoint.load_weights` (``weights_only=True``: a
+file that would run code is refused) and refuses files of another format or version with
+:class:`WeightsError`.
 """
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
-import torch
-
+from avsn.checkpoint import CheckpointFormatError, save_atomic, stamp
+from avsn.checkpoint import load_weights as load_checked
 from avsn.config import from_dict, to_dict
 
 from ..detectors import DetectorError
@@ -28,17 +31,13 @@ def save_weights(path: str | Path, model: PersonNet, score_threshold: float, inf
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-    blob = {
-        "format": FORMAT,
-        "version": VERSION,
+    body = {
         "net": to_dict(model.cfg),
         "state_dict": state,
         "score_threshold": float(score_threshold),
         "info": info,
     }
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(blob, tmp)
-    tmp.replace(path)
+    save_atomic(stamp(FORMAT, VERSION, body), path)
 
 
 def load_weights(path: str | Path | None = None) -> tuple[PersonNet, dict]:
@@ -50,17 +49,16 @@ def load_weights(path: str | Path | None = None) -> tuple[PersonNet, dict]:
             "or pass weights=PATH)"
         )
     try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise WeightsError(f"learned detector: cannot read weights file {path}: {e}") from e
-    if not isinstance(blob, dict) or blob.get("format") != FORMAT:
-        got = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
-        raise WeightsError(f"learned detector: {path} is not a {FORMAT} weights file (format {got!r})")
-    if blob.get("version") != VERSION:
+        blob = load_checked(path, FORMAT, (VERSION,))
+    except CheckpointFormatError as e:
+        if "not a readable torch file" in str(e) or "refused" in str(e):
+            raise WeightsError(f"learned detector: cannot read weights file {path}: {e}") from e
         raise WeightsError(
-            f"learned detector: {path} has weights version {blob.get('version')}, this code reads "
-            f"version {VERSION} (retrain or export with this version)"
-        )
+            f"learned detector: {path} is not a {FORMAT} weights file of version {VERSION} ({e}; retrain "
+            "or export with this version)"
+        ) from e
+    except (pickle.UnpicklingError, RuntimeError, EOFError) as e:  # a damaged torch archive
+        raise WeightsError(f"learned detector: cannot read weights file {path}: {e}") from e
     model = PersonNet(from_dict(NetConfig, blob["net"]))
     model.load_state_dict(blob["state_dict"])
     model.eval()
