@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from avsn.checkpoint import save_atomic
 from avsn.perception.attention import weights
 from avsn.perception.attention.dataset import DatasetWriter, EpisodePlan
 from avsn.perception.attention.frames import box_mask
@@ -44,4 +45,4 @@ def write_tiny_weights(path, meta: dict | None = None):
     """An untrained ``tiny``-preset weights file (seeded): the real loading and inference path,
     in milliseconds."""
     torch.manual_seed(0)
-    return weights.save_atomic(weights.record(AttentionNet(make_config("tiny")), "tiny", meta), path)
+    return save_atomic(weights.record(AttentionNet(make_config("tiny")), "tiny", meta), path)
