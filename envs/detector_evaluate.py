@@ -93,7 +93,6 @@ def operating_point(curve: list[dict], threshold: float) -> dict | None:
 def evaluate(
     data: str, weights: str | None, sizes: list[int], hog_limit: int | None, rectified_placements: int = 0
 ) -> dict:
-    torch.set_num_threads(1)
     learned = LearnedDetector(weights)
     shipped = learned.score_threshold
     low = LearnedDetector(weights, score_threshold=0.05)
@@ -229,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [persondet-eval] %(levelname)s %(message)s")
     command = " ".join(["python -m avsn.envs.detector_evaluate", *(sys.argv[1:] if argv is None else argv)])
     sizes = [int(s) for s in args.sizes.split(",")]
+    torch.set_num_threads(1)  # the latencies are per window on one thread
     result = evaluate(args.data, args.checkpoint, sizes, args.hog_limit, args.rectified_placements)
     result["command"] = command
     out = Path(args.out)

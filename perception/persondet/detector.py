@@ -24,9 +24,8 @@ from .weights import load_weights
 
 class LearnedDetector(Detector):
     """``weights``: a weights file (None = the shipped perception/weights/person_detector.pt);
-    ``score_threshold``: None = the one stored with the weights; ``threads``: when given, sets
-    torch's intra-op threads for the whole process (None leaves them alone; one core is enough
-    at these sizes)."""
+    ``score_threshold``: None = the one stored with the weights. Torch's intra-op threads are the
+    process's setting (its entry point sets them; one core is enough at these sizes)."""
 
     name = "learned"
 
@@ -35,7 +34,6 @@ class LearnedDetector(Detector):
         weights: str | Path | None = None,
         score_threshold: float | None = None,
         max_dets: int = 20,
-        threads: int | None = None,
     ):
         self.model, self.meta = load_weights(weights)
         self.input_px = self.model.cfg.input_px
@@ -43,8 +41,6 @@ class LearnedDetector(Detector):
             self.meta["score_threshold"] if score_threshold is None else score_threshold
         )
         self.max_dets = int(max_dets)
-        if threads is not None:
-            torch.set_num_threads(int(threads))
 
     @torch.no_grad()
     def detect(self, view: WindowView) -> Detections:
