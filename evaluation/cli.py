@@ -17,10 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from avsn.registry import EPISODE_SOURCES
+
 from .conditions import CONDITIONS, WORLDS
 from .report import collect, comparisons
 from .runner import EvalSettings, run
-from .tables import superset_table, table1, table2, write_csv
+from .tables import COLLISION_NOTE, superset_table, table1, table2, write_csv
 
 log = logging.getLogger("avsn.evaluation")
 
@@ -47,7 +49,18 @@ def write_report(out_dir: Path, goals_per_window: int = 10) -> Path:
     (out_dir / "metrics.md").write_text(ts + "\n")
     from .plots import all_figures
 
-    figs = all_figures(cells, out_dir)
+    figs = all_figures(cells, out_dir, goals_per_window)
+    collisions = sum(int(r.metrics["pedestrian_collisions"]) for r in cells.values() if r.metrics)
+    overlapping = [
+        f"{w}, {c} ({r.metrics['min_ped_dist_m']:.2f} m)"
+        for (c, w), r in sorted(cells.items())
+        if r.metrics and r.metrics["min_ped_dist_m"] < 0
+    ]
+    few_goals = [
+        f"{w}, {c} ({r.metrics['goals']} goals)"
+        for (c, w), r in sorted(cells.items())
+        if r.metrics and len(r.windows) == 0
+    ]
     thr = [
         f"| {w} | {c} | {r.units_done}/{r.units_planned} | {np.mean(r.throughput):.1f} "
         f"| {np.mean(r.policy_ms):.2f} |"
@@ -76,6 +89,26 @@ def write_report(out_dir: Path, goals_per_window: int = 10) -> Path:
         "Cohen's d (pooled SD), Welch-Satterthwaite 95% CI; Holm-Bonferroni at 0.05 within each family.",
         "",
         t2,
+        "",
+        *(
+            [
+                f"Fewer than G = {goals_per_window} goals reached, so no risk window and no test: "
+                + "; ".join(few_goals)
+                + ".",
+                "",
+            ]
+            if few_goals
+            else []
+        ),
+        "## Collisions",
+        "",
+        f"{collisions} pedestrian collision{'s' * (collisions != 1)} in all. {COLLISION_NOTE} "
+        + (
+            "Negative `min_ped_dist_m` (bodies overlapping), below, and the part of the distance "
+            "histogram below 0 m are such collisions: " + "; ".join(overlapping) + "."
+            if overlapping
+            else "No run has a negative distance (no overlap)."
+        ),
         "",
         "## All metrics",
         "",
@@ -127,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--workers", type=int, default=1)
     r.add_argument(
         "--source",
-        choices=("env", "sim"),
+        choices=EPISODE_SOURCES.names(),
         default="env",
         help="env: AVSNEnv.step_command (default); sim: the simulator without camera (sensor-only policies)",
     )

@@ -44,6 +44,32 @@ def _status(r: CellResult | None, missing: dict[str, str], cond: str) -> str:
     return "partial" if r.units_done < r.units_planned else "complete"
 
 
+COLLISION_NOTE = (
+    "A negative surface distance means the rover's and a pedestrian's bodies overlap: a collision "
+    "(the pedestrians do not yield). Such samples fall in the <0.5m band; collisions are the "
+    "events of touching or overlapping (distance <= 0)."
+)
+
+
+def collision_notes(cells, worlds=WORLDS, conditions=tuple(CONDITIONS)) -> list[str]:
+    """One line per (world, condition) with data: its pedestrian collisions and deepest overlap."""
+    lines = []
+    for world in worlds:
+        for cond in conditions:
+            r = cells.get((cond, world))
+            if r is None or not r.units_done or not r.metrics:
+                continue
+            m = r.metrics
+            n = int(m["pedestrian_collisions"])
+            overlap = m["min_ped_dist_m"]
+            deepest = f", deepest overlap {-overlap:.2f} m" if overlap < 0 else ""
+            lines.append(
+                f"- {world}, {TABLE_LABELS.get(cond, cond)}: {n} pedestrian collision{'s' * (n != 1)} "
+                f"({fmt(m['pedestrian_contact_s'])} s in contact{deepest})"
+            )
+    return lines
+
+
 def table1(cells, missing, conditions=tuple(CONDITIONS), worlds=WORLDS) -> tuple[str, list[dict]]:
     lines = ["| Condition | " + " | ".join(TABLE1_COLUMNS) + " | Sim min |", "|---" * 8 + "|"]
     rows = []
@@ -60,9 +86,13 @@ def table1(cells, missing, conditions=tuple(CONDITIONS), worlds=WORLDS) -> tuple
                 note = "" if status == "complete" else f" (partial {r.units_done}/{r.units_planned})"
                 lines.append(f"| {label} | " + " | ".join(vals) + f" | {sim_min:.0f}{note} |")
                 row.update({k: r.metrics[k] for k in TABLE1_KEYS}, sim_minutes=sim_min)
+                row["pedestrian_collisions"] = r.metrics["pedestrian_collisions"]
             else:
                 lines.append(f"| {label} | " + " | ".join([status] * 6) + " | 0 |")
             rows.append(row)
+    notes = collision_notes(cells, worlds, conditions)
+    if notes:
+        lines += ["", f"Notes. {COLLISION_NOTE}", "", *notes]
     return "\n".join(lines), rows
 
 
