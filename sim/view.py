@@ -79,33 +79,43 @@ def _draw_map(ax, sim: Simulator) -> None:
     ax.set_title(f"{sim.world_cfg.name}: {counts} (seed {lay.seed})")
 
 
-def render_view(sim: Simulator, out: str | Path) -> Path:
-    """Write the map, the fisheye frame, its person mask and range image, and the five
-    fast-path windows rendered directly, to ``out`` (PNG)."""
+def view_figure(sim: Simulator):
+    """The figure of :func:`render_view`: map, fisheye, person mask and range on top, the five
+    fast-path windows below, in one row of equal panels."""
     fe = sim.render_fisheye()
     windows = sim.render_windows(range(len(cm.WINDOW_YAWS_DEG)))
-    fig = plt.figure(figsize=(17, 11.5))
-    grid = fig.add_gridspec(3, 5, width_ratios=(1.35, 0.5, 0.5, 0.5, 0.5), height_ratios=(1, 1, 0.62))
-    _draw_map(fig.add_subplot(grid[0:2, 0]), sim)
-    ax = fig.add_subplot(grid[0:2, 1:4])
+    fig = plt.figure(figsize=(17, 11.5), layout="constrained")
+    rows = fig.add_gridspec(2, 1, height_ratios=(2, 0.62))
+    # the top and bottom rows have grids of their own: sharing the top's column widths made the
+    # first window (under the wide map) larger than the other four and out of line with them
+    top = rows[0].subgridspec(2, 5, width_ratios=(1.35, 0.5, 0.5, 0.5, 0.5))
+    bottom = rows[1].subgridspec(1, len(cm.WINDOW_YAWS_DEG))
+    _draw_map(fig.add_subplot(top[0:2, 0]), sim)
+    ax = fig.add_subplot(top[0:2, 1:4])
     ax.imshow(fe.rgb)
     ax.set_title("fisheye 640 x 640, equidistant, 160 deg")
     ax.axis("off")
-    ax = fig.add_subplot(grid[0, 4])
+    ax = fig.add_subplot(top[0, 4])
     ax.imshow(fe.person_id, cmap="tab10", vmin=0, vmax=9, interpolation="nearest")
     ax.set_title("person id (0 = nobody)")
     ax.axis("off")
-    ax = fig.add_subplot(grid[1, 4])
+    ax = fig.add_subplot(top[1, 4])
     ax.imshow(np.where(fe.depth_m > 0, np.minimum(fe.depth_m, 10.0), np.nan), cmap="viridis")
     ax.set_title("range along ray (0-10 m)")
     ax.axis("off")
     # windows left to right as the rover sees them: +60 (index 4) ... -60 (index 0)
     for col, k in enumerate(reversed(range(len(cm.WINDOW_YAWS_DEG)))):
-        ax = fig.add_subplot(grid[2, col])
+        ax = fig.add_subplot(bottom[0, col])
         ax.imshow(windows[k].rgb)
         ax.set_title(f"window {k} ({cm.WINDOW_YAWS_DEG[k]:+.0f} deg), direct", fontsize=9)
         ax.axis("off")
-    fig.tight_layout()
+    return fig
+
+
+def render_view(sim: Simulator, out: str | Path) -> Path:
+    """Write the map, the fisheye frame, its person mask and range image, and the five
+    fast-path windows rendered directly, to ``out`` (PNG)."""
+    fig = view_figure(sim)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=80)
