@@ -23,7 +23,8 @@ import numpy as np
 
 from avsn import camera_model as cm
 from avsn.envs.watch_policy import WatchPolicy, place_at_vantage
-from avsn.perception.attention.dataset import RATE_HZ, DatasetError, DatasetWriter, EpisodePlan
+from avsn.perception.attention.dataset import RATE_HZ, DatasetError, EpisodePlan
+from avsn.perception.attention.dataset_writer import DatasetWriter
 from avsn.perception.attention.frames import MODEL_FRAME_PX, box_mask, model_frame
 from avsn.perception.attention.targets import TARGET_FORMS, occupancy_heatmap
 from avsn.perception.attention.tracker import CentroidTracker

@@ -9,7 +9,8 @@ import torch
 
 from avsn.checkpoint import save_atomic
 from avsn.perception.attention import weights
-from avsn.perception.attention.dataset import DatasetWriter, EpisodePlan
+from avsn.perception.attention.dataset import EpisodePlan
+from avsn.perception.attention.dataset_writer import DatasetWriter
 from avsn.perception.attention.frames import box_mask
 from avsn.perception.attention.net import AttentionNet, make_config
 from avsn.perception.attention.targets import occupancy_heatmap

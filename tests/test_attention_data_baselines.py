@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from avsn.perception.attention.baselines import constant_velocity, current_position
-from avsn.perception.attention.dataset import AttentionDataset, DatasetWriter, EpisodePlan
+from avsn.perception.attention.dataset import AttentionDataset, EpisodePlan
+from avsn.perception.attention.dataset_writer import DatasetWriter
 from avsn.perception.attention.targets import occupancy_heatmap
 
 N = 60

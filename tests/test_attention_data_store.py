@@ -5,12 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from avsn.perception.attention.dataset import (
-    AttentionDataset,
-    DatasetError,
-    DatasetWriter,
-    EpisodePlan,
-)
+from avsn.perception.attention.dataset import AttentionDataset, DatasetError, EpisodePlan
+from avsn.perception.attention.dataset_writer import DatasetWriter
 
 PLAN = [EpisodePlan(0, "island", 11, "train", 50), EpisodePlan(1, "island", 12, "val", 45)]
 SETTINGS = {"worlds": ["island"], "episodes_per_world": 2}
