@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from avsn.atomic import write_json_atomic
 from avsn.config import from_dict, load_yaml, override, to_dict
 from avsn.perception.lut_bank import LutBank
 from avsn.perception.persondet.boxes import person_boxes
@@ -154,9 +155,7 @@ def _config_or_none(data) -> DataConfig | None:
 
 
 def _write_manifest(root: Path, manifest: dict) -> None:
-    tmp = root / "manifest.json.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1))
-    os.replace(tmp, root / "manifest.json")
+    write_json_atomic(root / "manifest.json", manifest)
 
 
 def generate(root: str | Path, cfg: DataConfig, command: str = "") -> dict:

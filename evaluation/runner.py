@@ -15,7 +15,6 @@ conditions that are missing, with the reason).
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import multiprocessing as mp
 import os
@@ -27,6 +26,8 @@ from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
+
+from avsn.atomic import write_json_atomic
 
 from .conditions import Condition, get_condition
 from .records import StepRecorder, save_records
@@ -188,9 +189,7 @@ def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
         summary["policy_stats"] = dataclasses.asdict(stats)
     npz, meta = unit_paths(Path(settings.out_dir), unit)
     save_records(npz, arrays)
-    tmp = meta.with_name(meta.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(summary, indent=1))
-    os.replace(tmp, meta)
+    write_json_atomic(meta, summary)
     return summary
 
 
@@ -220,9 +219,7 @@ def write_manifest(settings: EvalSettings, units: list[Unit], missing: dict[str,
         "python": platform.python_version(),
         "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    tmp = path.with_name("manifest.json.tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
+    write_json_atomic(path, data)
     return path
 
 

@@ -1,5 +1,5 @@
 """Shared weights files load without unpickling: a crafted file is refused before it runs code,
-by avsn.checkpoint.load_weights and by every perception loader built on it."""
+by avsn.checkpoint.load_weights and by every perception loader built on it; atomic writes."""
 
 from __future__ import annotations
 
@@ -95,3 +95,15 @@ def test_a_resume_checkpoint_carries_the_rng_states_back(tmp_path):
     assert torch.equal(got[0], expected[0]) and np.array_equal(got[1], expected[1]) and got[2] == expected[2]
     with pytest.raises(CheckpointFormatError, match="expected 'other'"):
         load_resume(tmp_path / "ckpt.pt", "other")
+
+
+def test_json_is_written_atomically_and_replaces_the_old_file(tmp_path):
+    import json
+
+    from avsn.atomic import write_json_atomic
+
+    path = tmp_path / "manifest.json"
+    path.write_text("{half a file")
+    write_json_atomic(path, {"episodes": [1, 2]}, durable=True)
+    assert json.loads(path.read_text()) == {"episodes": [1, 2]}
+    assert [p.name for p in tmp_path.iterdir()] == ["manifest.json"]  # no temporary left behind

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from avsn.atomic import write_json_atomic
+
 from .dataset import (
     BOX_COLUMNS,
     BOX_PARTS,
@@ -35,15 +37,6 @@ from .dataset import (
     read_manifest,
     sample_rows,
 )
-
-
-def _write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=1)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def _save_npy_atomic(path: Path, array: np.ndarray) -> None:
@@ -132,7 +125,7 @@ class DatasetWriter:
             "settings": settings,
             "command": command,
         }
-        _write_json_atomic(root / MANIFEST, manifest)
+        write_json_atomic(root / MANIFEST, manifest, durable=True)
         for name, (dtype, shape) in FRAME_ARRAYS.items():
             np.lib.format.open_memmap(root / f"{name}.npy", "w+", dtype, (num_frames, *shape)).flush()
         return cls(root, manifest)
@@ -182,7 +175,7 @@ class DatasetWriter:
             _save_npy_atomic(self.root / f"samples_{split}.npy", table)
             self.manifest["splits"][split] = len(table)
         self.manifest["complete"] = True
-        _write_json_atomic(self.root / MANIFEST, self.manifest)
+        write_json_atomic(self.root / MANIFEST, self.manifest, durable=True)
         return self.manifest
 
 
@@ -261,7 +254,7 @@ class EpisodeRecorder:
         entry = {**dataclasses.asdict(plan), "first_frame": self.first_frame}
         w.manifest["episodes"].append(entry)
         w.manifest["next_track_id"] = max(w.next_track_id, self.max_track_id + 1)
-        _write_json_atomic(w.root / MANIFEST, w.manifest)
+        write_json_atomic(w.root / MANIFEST, w.manifest, durable=True)
 
 
 # ---------------------------------------------------------------------------------------- reader
