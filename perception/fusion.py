@@ -55,14 +55,13 @@ import numpy as np
 
 from avsn import camera_model as cm
 from avsn.config import load_yaml
+from avsn.limits import FUSED_SIZE_PX, HEAT_VECTOR_DIM
 
 from .depth import depth_to_unit
 from .edges import sobel_magnitude
 from .lut_bank import BODY_TO_CV
 from .view import Detections, WindowView
 
-FUSED_SIZE_PX = 96
-HEAT_VECTOR_DIM = 2 * FUSED_SIZE_PX
 CHANNELS = ("gray", "edges", "depth")
 Z_RANGE = 4.0
 BOX_VALUE = -1.0  # channel 0 inside person boxes

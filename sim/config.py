@@ -12,6 +12,8 @@ import dataclasses
 from dataclasses import field
 from typing import Literal
 
+from avsn.limits import LIDAR_BEAMS
+
 ObstacleKind = Literal["tank", "pipe", "container", "rack", "wall", "debris", "barrier", "stack", "rock"]
 
 
@@ -187,7 +189,7 @@ class CameraConfig:
 
 @dataclasses.dataclass(frozen=True)
 class LidarConfig:
-    beams: int = 306
+    beams: int = LIDAR_BEAMS  # the blocks and the baseline's costmap are sized for it
     max_range_m: float = 12.0
     min_range_m: float = 0.05
 

@@ -17,10 +17,8 @@ import numpy as np
 
 from avsn import camera_model as cm
 from avsn.action_codec import pan_chosen
-from avsn.limits import MAX_PEDESTRIANS
+from avsn.limits import LIDAR_BEAMS, MAX_PEDESTRIANS
 from avsn.sim.results import StepResult
-
-LIDAR_BEAMS = 306
 
 
 class BlockShapeError(ValueError):

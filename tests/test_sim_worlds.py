@@ -11,7 +11,7 @@ import yaml
 
 from avsn.config import ConfigError, from_dict, load_yaml
 from avsn.errors import TooManyPedestrians
-from avsn.limits import MAX_PEDESTRIANS
+from avsn.limits import FUSED_SIZE_PX, HEAT_VECTOR_DIM, LIDAR_BEAMS, MAX_PEDESTRIANS
 from avsn.runtime.layout import load_layout
 from avsn.sim.config import CurriculumConfig, EpisodeConfig, SimConfig, WorldConfig
 from avsn.sim.layout import WORLD_NAMES, generate_layout, load_world, world_path
@@ -139,12 +139,17 @@ def test_a_world_with_more_pedestrians_than_the_blocks_hold_is_refused_at_load(t
         Simulator(cfg)
 
 
-def test_the_layouts_pedestrian_fields_are_sized_by_the_one_limit():
+def test_the_layouts_fields_are_sized_by_the_one_set_of_limits():
     blocks = load_layout().blocks
     truth = blocks["world_truth"].fields
     assert truth["ped_xy"].shape == (MAX_PEDESTRIANS, 2)
     assert truth["ped_vel"].shape == (MAX_PEDESTRIANS, 2)
     assert truth["closest_dist_m"].shape == (MAX_PEDESTRIANS,)
+    obs = blocks["r1_observation"].fields
+    assert obs["fused_image"].shape == (FUSED_SIZE_PX, FUSED_SIZE_PX, 3)
+    assert obs["heat_vector"].shape == (HEAT_VECTOR_DIM,)
+    assert blocks["attention_heatmap"].fields["density"].shape == (HEAT_VECTOR_DIM,)
+    assert blocks["lidar_scan"].fields["ranges_m"].shape == (LIDAR_BEAMS,)
 
 
 def test_a_goal_that_cannot_be_placed_is_a_named_error_not_a_silent_pose():
