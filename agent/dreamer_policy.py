@@ -16,9 +16,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from . import action_codec as codec
+from avsn import action_codec as codec
+from avsn.command import Command
+
 from .dreamer import Dreamer
-from .policy import Command, Policy
+from .policy import Policy
 from .weights import load_policy_file
 
 

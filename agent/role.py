@@ -1,8 +1,8 @@
 """The ``rl`` runtime role: a policy (loaded by name) drives the rover from ``r1_observation``.
 
-ARCHITECTURE.md "Processes" and "Policies"; CONTRACT2.md "Policy inputs". Triggered by each
+docs/architecture.md "Policies" and "Contracts" (the policy inputs). Triggered by each
 ``r1_observation``; the policy's ``act`` reads one flat mapping built exactly as
-:func:`avsn.agent.policy.policy_inputs` builds it in one process: the observation fields, plus
+:func:`avsn.command.policy_inputs` builds it in one process: the observation fields, plus
 ``lidar_m`` (``lidar_scan.ranges_m``), ``pose``, ``goal_xy`` and ``sim_time_s`` (``robot_state``)
 when the policy's ``inputs`` name them (only those blocks are attached). The command goes to
 ``r1_action`` answering the observation's frame (lockstep advances on it).
@@ -26,9 +26,10 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from avsn.command import OBSERVATION_KEYS, Command
 from avsn.runtime.role import Role
 
-from .policy import OBSERVATION_KEYS, Command, load_policy
+from .policy import load_policy
 
 OBSERVATION_BLOCK = "r1_observation"
 ACTION_BLOCK = "r1_action"

@@ -19,15 +19,25 @@ from __future__ import annotations
 
 import os
 import random
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from avsn.errors import CheckpointFormatError  # defined with the shared errors: catchable without torch
 
-class CheckpointFormatError(ValueError):
-    """A checkpoint file is of another kind or version than the caller expected."""
+__all__ = [
+    "CheckpointFormatError",
+    "load_resume",
+    "load_weights",
+    "restore_rng",
+    "rng_state",
+    "save_atomic",
+    "seed_everything",
+    "stamp",
+]
 
 
 def save_atomic(obj: dict, path: str | Path) -> Path:
@@ -62,6 +72,8 @@ def load_weights(path: str | Path, kind: str, versions: tuple[int, ...] = (1,)) 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such weights file")
+    if not zipfile.is_zipfile(path):  # torch.save writes a zip archive; anything else is not ours
+        raise CheckpointFormatError(f"{path}: not a readable torch file; expected a {kind!r} weights file")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises UnpicklingError (or RuntimeError) for a file holding code

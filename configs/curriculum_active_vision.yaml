@@ -7,7 +7,7 @@
 # "The curriculum"). The caps add up to 700k env steps: about 14 h at the ~14 env steps/s this
 # 2-core machine trains at with heat="attention" (the issue's budget: 16 h).
 train_preset: avsn
-env_modules: [avsn.sim]
+env_modules: [avsn.envs]
 env_kwargs:
   camera: fast          # the simulator renders the selected window (the fisheye path is 6x slower)
   detector: sim         # in sim, person boxes come from the renderer's segmentation (paper 3.3)

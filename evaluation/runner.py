@@ -15,7 +15,6 @@ conditions that are missing, with the reason).
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import multiprocessing as mp
 import os
@@ -27,6 +26,8 @@ from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
+
+from avsn.atomic import write_json_atomic
 
 from .conditions import Condition, get_condition
 from .records import StepRecorder, save_records
@@ -116,24 +117,35 @@ def _report(uid: str, steps: int) -> None:
         _progress.put((uid, steps))
 
 
+def condition_unavailable() -> tuple[type[BaseException], ...]:
+    """The failures that make a condition *missing* rather than fail the run: its checkpoint or
+    weights file is absent or of another format, a resource it names is not installed
+    (:class:`avsn.errors.Unavailable`, e.g. the attention weights) or needs a package that is
+    not installed."""
+    from avsn.errors import CheckpointFormatError, Unavailable
+    from avsn.registry import RegistryLoadError
+
+    return (FileNotFoundError, CheckpointFormatError, Unavailable, RegistryLoadError)
+
+
 def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
     """Run one unit to the end and store it; returns its summary (also written as JSON)."""
     from avsn.agent.policy import load_policy
-
-    from .sources import SOURCES
+    from avsn.registry import EPISODE_SOURCES
 
     cond: Condition = get_condition(unit.condition, dict(settings.checkpoints).get(unit.condition))
     t_start = time.perf_counter()
+    make_source = EPISODE_SOURCES.load(settings.source, where="source")
     try:
         policy = load_policy(cond.policy, **cond.policy_kwargs)
-        source = SOURCES[settings.source](
+        source = make_source(
             unit.world,
             num_pedestrians=settings.num_pedestrians,
             density_scale=settings.density_scale,
             world_seed=settings.world_seed,
             env_kwargs=cond.env_kwargs,
         )
-    except Exception as err:  # a condition that cannot be built is reported missing, not fatal
+    except condition_unavailable() as err:  # reported missing; any other exception is a bug: it fails the run
         _report(unit.uid, unit.steps)
         return {"unit": unit.uid, "condition": unit.condition, "error": f"{type(err).__name__}: {err}"}
     try:
@@ -177,9 +189,7 @@ def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
         summary["policy_stats"] = dataclasses.asdict(stats)
     npz, meta = unit_paths(Path(settings.out_dir), unit)
     save_records(npz, arrays)
-    tmp = meta.with_name(meta.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(summary, indent=1))
-    os.replace(tmp, meta)
+    write_json_atomic(meta, summary)
     return summary
 
 
@@ -209,9 +219,7 @@ def write_manifest(settings: EvalSettings, units: list[Unit], missing: dict[str,
         "python": platform.python_version(),
         "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    tmp = path.with_name("manifest.json.tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, path)
+    write_json_atomic(path, data)
     return path
 
 

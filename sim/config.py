@@ -2,7 +2,7 @@
 
 Defaults carry the paper's constants: reward (section 3.3.1, eq. 5 and 6),
 episode timing (3.3.1: 6000 steps; 4: 207 s goal timeout), the 306-beam LiDAR
-(3.6) and the camera of CONTRACT.md. A world (section 3.3.2) is one YAML file
+(3.6) and the camera of avsn.camera_model. A world (section 3.3.2) is one YAML file
 under ``avsn/sim/worlds/`` parsed into :class:`WorldConfig`.
 """
 
@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import field
 from typing import Literal
+
+from avsn.limits import LIDAR_BEAMS
 
 ObstacleKind = Literal["tank", "pipe", "container", "rack", "wall", "debris", "barrier", "stack", "rock"]
 
@@ -79,7 +81,8 @@ class PedestrianConfig:
 
     def __post_init__(self):
         _check(self.count >= 0, f"pedestrians.count must be >= 0, got {self.count}")
-        _check(self.count <= 3, f"pedestrians.count must be <= 3 (blocks are sized for 3), got {self.count}")
+        # the limit of the blocks (avsn.limits.MAX_PEDESTRIANS) is checked where a world is loaded
+        # (avsn.sim.layout.check_world), so the error can name the file
         _check(
             self.count <= self.routes,
             f"pedestrians.count ({self.count}) exceeds the number of patrol routes ({self.routes})",
@@ -163,7 +166,7 @@ class RoverConfig:
 
 @dataclasses.dataclass(frozen=True)
 class CameraConfig:
-    """Rendering. Intrinsics are fixed by avsn.sim.camera_model (the contract)."""
+    """Rendering. Intrinsics are fixed by avsn.camera_model (the contract)."""
 
     renderer: Literal["tiny", "egl"] = "tiny"
     near_m: float = 0.05
@@ -186,7 +189,7 @@ class CameraConfig:
 
 @dataclasses.dataclass(frozen=True)
 class LidarConfig:
-    beams: int = 306
+    beams: int = LIDAR_BEAMS  # the blocks and the baseline's costmap are sized for it
     max_range_m: float = 12.0
     min_range_m: float = 0.05
 

@@ -1,4 +1,4 @@
-"""The pure data layer of the ``sim`` runtime role (ARCHITECTURE.md, CONTRACT.md).
+"""The pure data layer of the ``sim`` runtime role (docs/architecture.md, "Contracts").
 
 Turns one simulator step into the exact field dicts of the blocks the sim role
 writes (``camera_raw``, ``robot_state``, ``lidar_scan``, ``world_truth``), with
@@ -15,11 +15,10 @@ import dataclasses
 
 import numpy as np
 
-from avsn.agent.action_codec import pan_chosen
-from avsn.sim import camera_model as cm
-from avsn.sim.simulator import MAX_PEDESTRIANS, StepResult
-
-LIDAR_BEAMS = 306
+from avsn import camera_model as cm
+from avsn.action_codec import pan_chosen
+from avsn.limits import LIDAR_BEAMS, MAX_PEDESTRIANS
+from avsn.sim.results import StepResult
 
 
 class BlockShapeError(ValueError):

@@ -1,10 +1,10 @@
-"""The 180-way action codec (CONTRACT.md) by hand-computed examples and a full round trip."""
+"""The 180-way action codec (docs/architecture.md) by hand-computed examples and a full round trip."""
 
 import math
 
 import pytest
 
-from avsn.agent import action_codec as codec
+from avsn import action_codec as codec
 
 
 def test_constants_of_the_paper():

@@ -41,7 +41,7 @@ def test_the_shipped_curriculum_follows_the_paper_order():
 
 
 def write(tmp_path, stage: dict, **top) -> str:
-    data = {"train_preset": "tiny", "env_modules": ["avsn.sim"], "stages": [stage], **top}
+    data = {"train_preset": "tiny", "env_modules": ["avsn.envs"], "stages": [stage], **top}
     path = tmp_path / "cur.yaml"
     path.write_text(yaml.safe_dump(data))
     return str(path)

@@ -1,4 +1,4 @@
-"""The camera contract: equidistant fisheye and the five pinhole windows (CONTRACT.md)."""
+"""The camera contract: equidistant fisheye and the five pinhole windows (docs/architecture.md)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 
 
 def test_contract_numbers():

@@ -1,4 +1,4 @@
-"""The ``attention_inference`` runtime role (ARCHITECTURE.md "Data flow", paper 3.3.3-3.4).
+"""The ``attention_inference`` runtime role (docs/architecture.md "Data flow", paper 3.3.3-3.4).
 
 Triggered by every ``fisheye_frame``: it rectifies the center window (always the center: the
 model needs one consistent view over time), detects persons there and pushes the frame into the
@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from avsn import camera_model as cm
 from avsn.runtime.role import Role
-from avsn.sim import camera_model as cm
 
 from ..detectors import make_detector, resolve_detector_name
 from ..heat import load_attention_predictor

@@ -15,15 +15,18 @@ from pathlib import Path
 
 import torch
 
+from avsn.checkpoint import load_resume
 from avsn.config import from_dict
 
 from .net import PersonNet
-from .train import TrainConfig
+from .train import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, TrainConfig
 from .weights import save_weights
 
 
 def export(checkpoint: str | Path, weights: str | Path, score_threshold: float | None = None) -> None:
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    """``checkpoint``: a training run's own RUNDIR/checkpoint.pt (read with unpickling: only
+    export checkpoints your own runs wrote)."""
+    ckpt = load_resume(checkpoint, CHECKPOINT_FORMAT, (CHECKPOINT_VERSION,))
     cfg = from_dict(TrainConfig, ckpt["config"])
     model = PersonNet(cfg.net)
     model.load_state_dict(ckpt["model"])
@@ -38,14 +41,13 @@ def calibrate(weights: str | Path, data: list[str | Path]) -> dict:
     from . import metrics
     from .data import load_split, window_keys
     from .detector import LearnedDetector
-    from .evaluate import run_detector
 
     det = LearnedDetector(weights, score_threshold=0.05)
     counts = metrics.Counts()
     for root in data:
         for key in window_keys(root):
             split = load_split(root, "val", key, with_mask=True)
-            counts += run_detector(det, split, desc=f"calibrate {key}")
+            counts += metrics.run_detector(det, split, desc=f"calibrate {key}")
     return metrics.balanced_threshold(metrics.pr_curve(counts))
 
 

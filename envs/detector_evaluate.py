@@ -1,4 +1,4 @@
-"""``python -m avsn.perception.persondet.evaluate``: the learned detector against the ``sim``
+"""``python -m avsn.envs.detector_evaluate``: the learned detector against the ``sim``
 oracle (exact, and with its miss / jitter noise) and ``hog`` on held-out renders (issue 7 item 5).
 
 Precision and recall at IoU 0.5 for persons within 8 m (the care / ignore rule of metrics.py),
@@ -23,26 +23,21 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from ..detectors import Detector, make_detector
-from ..view import WindowView
-from . import metrics
-from .data import load_split
-from .detector import LearnedDetector
+from avsn.envs.detector_data import random_placement
+from avsn.perception.detectors import Detector, make_detector
+from avsn.perception.lut_bank import LutBank
+from avsn.perception.persondet import metrics
+from avsn.perception.persondet.boxes import person_boxes
+from avsn.perception.persondet.data import DataConfig, load_split, read_manifest
+from avsn.perception.persondet.detector import LearnedDetector
+from avsn.perception.persondet.metrics import run_detector
+from avsn.perception.pipeline import rectified_view
+from avsn.perception.view import WindowView
+from avsn.sim.simulator import Simulator
 
 log = logging.getLogger("avsn.persondet.evaluate")
 
 SIM_NOISE = {"miss_prob": 0.1, "jitter_frac": 0.1}
-
-
-def run_detector(det: Detector, split: dict, limit: int | None = None, desc: str = "") -> metrics.Counts:
-    counts = metrics.Counts()
-    n = len(split["rgb"]) if limit is None else min(limit, len(split["rgb"]))
-    det.reset(0)
-    for i in tqdm(range(n), desc=desc, leave=False):
-        view = WindowView(split["rgb"][i], None, split["pid"][i])
-        d = det.detect(view)
-        counts += metrics.match(d.boxes, d.scores, metrics.ground_truth(split["boxes"][i], split["size_px"]))
-    return counts
 
 
 def rectified_split(data: str, placements: int, seed: int = 0) -> dict:
@@ -50,12 +45,6 @@ def rectified_split(data: str, placements: int, seed: int = 0) -> dict:
     runtime's camera path) of ``placements`` new scenes per held-out (world, seed) of ``data``;
     boxes from the rectified person mask by the same rule."""
     from avsn.config import from_dict
-    from avsn.sim.simulator import Simulator
-
-    from ..lut_bank import LutBank
-    from ..pipeline import rectified_view
-    from .boxes import person_boxes
-    from .data import DataConfig, random_placement, read_manifest
 
     manifest = read_manifest(data)
     cfg = from_dict(DataConfig, manifest["config"])
@@ -104,7 +93,6 @@ def operating_point(curve: list[dict], threshold: float) -> dict | None:
 def evaluate(
     data: str, weights: str | None, sizes: list[int], hog_limit: int | None, rectified_placements: int = 0
 ) -> dict:
-    torch.set_num_threads(1)
     learned = LearnedDetector(weights)
     shipped = learned.score_threshold
     low = LearnedDetector(weights, score_threshold=0.05)
@@ -223,7 +211,7 @@ def markdown(result: dict, command: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m avsn.perception.persondet.evaluate", description=__doc__.split("\n\n")[0]
+        prog="python -m avsn.envs.detector_evaluate", description=__doc__.split("\n\n")[0]
     )
     ap.add_argument("--data", required=True, help="directory made by `avsn-dataset detector`")
     ap.add_argument("--checkpoint", default=None, help="weights file (default: the shipped weights)")
@@ -238,10 +226,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="docs/results/detector", help="folder for detector_eval.{md,json}")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [persondet-eval] %(levelname)s %(message)s")
-    command = " ".join(
-        ["python -m avsn.perception.persondet.evaluate", *(sys.argv[1:] if argv is None else argv)]
-    )
+    command = " ".join(["python -m avsn.envs.detector_evaluate", *(sys.argv[1:] if argv is None else argv)])
     sizes = [int(s) for s in args.sizes.split(",")]
+    torch.set_num_threads(1)  # the latencies are per window on one thread
     result = evaluate(args.data, args.checkpoint, sizes, args.hog_limit, args.rectified_placements)
     result["command"] = command
     out = Path(args.out)

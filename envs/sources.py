@@ -1,10 +1,12 @@
-"""Episode sources: where the runner's steps come from, one interface, two implementations.
+"""Episode sources: where the evaluation runner's steps come from, one interface, two implementations.
+
+They are named in :data:`avsn.registry.EPISODE_SOURCES` (``env``, ``sim``).
 
 A source has ``reset(seed) -> (inputs, info)`` and ``step(cmd) -> (inputs, info)``: ``inputs`` is the
-flat policy-input mapping (:func:`avsn.agent.policy.policy_inputs`), ``info`` the environment's info
+flat policy-input mapping (:func:`avsn.command.policy_inputs`), ``info`` the environment's info
 dict of the contract (``sensors``, ``truth``, ``events``, ``command``, ``reward_terms``).
 
-- :class:`EnvSource` steps :class:`avsn.sim.env.AVSNEnv` through ``step_command`` (the default):
+- :class:`EnvSource` steps :class:`avsn.envs.env.AVSNEnv` through ``step_command`` (the default):
   the same observations a learned policy would get.
 - :class:`SimulatorSource` steps the simulator directly and renders no camera: for policies that
   read only the sensor keys (Nav2) it gives identical sensors and truth at a lower cost.
@@ -16,8 +18,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from avsn.agent.action_codec import pan_chosen
-from avsn.agent.policy import Command, policy_inputs
+from avsn.action_codec import pan_chosen
+from avsn.command import Command, policy_inputs
 
 
 class EpisodeSource(Protocol):
@@ -42,7 +44,7 @@ class EnvSource:
     def __init__(
         self, world: str, *, num_pedestrians=None, density_scale=None, world_seed=0, env_kwargs=None
     ):
-        from avsn.sim.env import AVSNEnv
+        from avsn.envs.env import AVSNEnv
 
         self.env = AVSNEnv(
             world, **_env_settings(world, num_pedestrians, density_scale, world_seed, env_kwargs)
@@ -105,12 +107,9 @@ class SimulatorSource:
         return dict(info["sensors"]), info
 
     def _info(self, r, command):
-        from avsn.sim.simulator import step_info
+        from avsn.sim.results import step_info
 
         return step_info(r, command, self._base)
 
     def close(self) -> None:
         self.sim.close()
-
-
-SOURCES = {"env": EnvSource, "sim": SimulatorSource}
