@@ -7,8 +7,8 @@ still ties two parts together). A module may import its own part and any layer b
                    command, limits, errors (imports no part)
     1 runtime      avsn.runtime (no torch, no pybullet)
     2 parts        avsn.sim, avsn.perception, avsn.agent (never each other)
-    3 envs         avsn.envs (composes the parts)
-    4 evaluation   avsn.evaluation
+    3 envs         avsn.envs (composes the parts); avsn.record (recording and replay roles)
+    4 evaluation   avsn.evaluation; avsn.web (the live view: draws with record's views)
     5 commands     avsn.train_cli, avsn.dataset_cli, avsn.parts_cli
 """
 
@@ -20,8 +20,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-RANKS = {"bottom": 0, "runtime": 1, "sim": 2, "perception": 2, "agent": 2, "envs": 3, "evaluation": 4,
-         "commands": 5}  # fmt: skip
+RANKS = {"bottom": 0, "runtime": 1, "sim": 2, "perception": 2, "agent": 2, "envs": 3, "record": 3, "web": 4,
+         "evaluation": 4, "commands": 5}  # fmt: skip
 COMMANDS = {"avsn.train_cli", "avsn.dataset_cli", "avsn.parts_cli"}
 NO_HEAVY_IMPORTS = {"runtime": ("torch", "pybullet")}
 
