@@ -1,6 +1,8 @@
 """``avsn-train curriculum``: train through a curriculum file, resume it, or draw its Figure 4.
 
     avsn-train curriculum --config configs/curriculum_active_vision.yaml --logdir runs/av
+    avsn-train curriculum --config configs/curriculum_yolo_depth.yaml \
+        --start-from runs/av/branches/1_obstacles --logdir runs/yolo_depth   # an ablation, from a branch
     avsn-train curriculum --plot runs/av --out fig4.png      # return over the curriculum + success per stage
 
 Rerunning the same command continues the run in ``--logdir`` from its last checkpoint (stage,
@@ -10,6 +12,7 @@ weights, optimizer, replay). Ctrl-C or SIGTERM saves and exits 0.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -21,7 +24,7 @@ import torch
 from avsn.checkpoint import seed_everything
 from avsn.config import ConfigError
 
-from .curriculum import CurriculumError, load_curriculum
+from .curriculum import CurriculumError, check_curriculum, load_curriculum
 from .curriculum_run import STATE, CurriculumRunner
 
 
@@ -33,6 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--config", help="curriculum YAML file")
     p.add_argument("--logdir", help="run folder (resumed when it holds a checkpoint)")
+    p.add_argument(
+        "--start-from",
+        metavar="DIR",
+        help="another run's branch folder (RUN/branches/<k>_<stage>) to start from (overrides start_from)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--device", choices=["auto", "cpu", "cuda"], default="auto", help="auto: CUDA when present"
@@ -125,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         cur = load_curriculum(args.config)
+        if args.start_from:
+            cur = dataclasses.replace(cur, start_from=args.start_from)
+            check_curriculum(cur, args.config)
     except (CurriculumError, ConfigError) as e:
         print(f"avsn-train curriculum: {e}", file=sys.stderr)
         return 2

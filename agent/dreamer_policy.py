@@ -21,6 +21,7 @@ from avsn.command import Command
 
 from .dreamer import Dreamer
 from .policy import Policy
+from .shipped import shipped_policy
 from .weights import load_policy_file
 
 
@@ -36,9 +37,8 @@ class DreamerPolicy(Policy):
     ):
         super().__init__()
         if model is None:
-            if checkpoint is None:
-                raise ValueError("DreamerPolicy needs checkpoint=PATH (or a model)")
-            model, self.meta = load_policy_file(checkpoint)
+            # no checkpoint: the shipped Active Vision policy (Unavailable while none ships)
+            model, self.meta = load_policy_file(checkpoint if checkpoint is not None else shipped_policy())
         else:
             self.meta = {}
         self.model = model.eval()

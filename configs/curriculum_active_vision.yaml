@@ -28,6 +28,7 @@ stages:
     env_kwargs: {density_scale: 1.0, num_pedestrians: 0, heat: none}
     advance: {success: {attempts: 30, at_least: 0.6}}
     max_steps: 80000
+    branch: true        # YOLO+Depth and No Social Nav start from here (branches/1_obstacles)
   - name: ped1
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 1}

@@ -82,11 +82,15 @@ def _world(world: str | WorldConfig, density_scale: float | None, num_pedestrian
     return dataclasses.replace(cfg, curriculum=cur)
 
 
-def _sim_config(sim_config: SimConfig | str | None, mode: str) -> SimConfig:
+def _sim_config(sim_config: SimConfig | str | None, mode: str, social_reward: bool = True) -> SimConfig:
     if mode not in ("train", "eval"):
         raise ValueError(f"mode must be 'train' or 'eval', got {mode!r}")
     cfg = load_yaml(SimConfig, sim_config) if isinstance(sim_config, str) else sim_config or SimConfig()
-    return dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, mode=mode))
+    cfg = dataclasses.replace(cfg, episode=dataclasses.replace(cfg.episode, mode=mode))
+    if not social_reward:  # the No Social Nav ablation: the proxemic term of eq. (6) is zero
+        zero = tuple(0.0 for _ in cfg.reward.proxemic_penalties)
+        cfg = dataclasses.replace(cfg, reward=dataclasses.replace(cfg.reward, proxemic_penalties=zero))
+    return cfg
 
 
 class AVSNEnv(gym.Env):
@@ -116,6 +120,7 @@ class AVSNEnv(gym.Env):
         render_mode: str | None = None,
         heat_weights: str | None = None,
         heat_period_s: float = 0.2,
+        social_reward: bool = True,
     ):
         if camera not in ("fast", "fisheye"):
             raise ValueError(f"camera must be 'fast' or 'fisheye', got {camera!r}")
@@ -139,7 +144,7 @@ class AVSNEnv(gym.Env):
         fisheye = camera == "fisheye"
         self.sim = Simulator(
             _world(world, density_scale, num_pedestrians),
-            _sim_config(sim_config, mode),
+            _sim_config(sim_config, mode, social_reward),
             world_seed=world_seed,
             windows=() if fisheye else (cm.CENTER_WINDOW,),
             fisheye=fisheye,

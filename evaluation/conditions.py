@@ -1,9 +1,10 @@
 """The paper's evaluation conditions (Table 1) and what each needs to run.
 
 A condition names a policy (loaded with :func:`avsn.agent.policy.load_policy`) and the environment
-settings it is evaluated under. The learned conditions need a trained DreamerV3 checkpoint
-(Attention and Active Vision run with the shipped attention model as their heat source); without
-one a condition is *missing*: it is listed as such in every table, never filled in by another
+settings it is evaluated under. The learned conditions need a trained DreamerV3 policy: the one
+shipped in ``avsn/agent/policies/`` (:mod:`avsn.agent.shipped`) or a ``checkpoint=`` given
+(Attention, Active Vision and No Social Nav run with the shipped attention model as their heat
+source); without one a condition is *missing*: it is listed as such in every table, never filled in by another
 policy.
 """
 
@@ -12,6 +13,9 @@ from __future__ import annotations
 import dataclasses
 import re
 from typing import Any
+
+from avsn.agent.shipped import shipped_policy
+from avsn.errors import Unavailable
 
 WORLDS = ("construction", "island", "inspection")  # the order of the paper's tables
 
@@ -35,7 +39,8 @@ CONDITIONS: dict[str, Condition] = {
         Condition("Nav2 (forward)", "nav2"),
         Condition("Nav2 (w/reverse)", "nav2_reverse"),
         Condition("YOLO+Depth", None, needs="a trained DreamerV3 checkpoint with detector+depth, no heat"),
-        Condition("No Social Nav", None, needs="a trained DreamerV3 checkpoint without the proxemic reward"),
+        Condition("No Social Nav", None, env_kwargs={"heat": "attention"},
+                  needs="a trained DreamerV3 checkpoint without the proxemic reward"),
         Condition("Attention", None, env_kwargs={"heat": "attention", "fixed_gaze": True},
                   needs="a trained DreamerV3 checkpoint (heat: the shipped attention model)"),
         Condition("Active Vision", None, env_kwargs={"heat": "attention"},
@@ -55,6 +60,11 @@ def get_condition(name: str, checkpoint: str | None = None) -> Condition:
     if name not in CONDITIONS:
         raise UnknownCondition(f"unknown condition {name!r}; the paper's are: {', '.join(CONDITIONS)}")
     cond = CONDITIONS[name]
+    if cond.policy is None and checkpoint is None:
+        try:  # a learned condition runs with its shipped policy when the package has one
+            checkpoint = str(shipped_policy(name))
+        except Unavailable as e:
+            return dataclasses.replace(cond, needs=f"{cond.needs}: {e}")
     if checkpoint is not None and cond.policy is None:
         cond = dataclasses.replace(cond, policy="dreamer", policy_kwargs={"checkpoint": checkpoint})
     return cond

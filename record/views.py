@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from avsn.sim import camera_model as cm
+from avsn import camera_model as cm
 
 N_WINDOWS = len(cm.WINDOW_YAWS_DEG)
 

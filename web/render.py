@@ -8,8 +8,8 @@ import math
 import cv2
 import numpy as np
 
+from avsn import camera_model as cm
 from avsn.record.views import N_WINDOWS, lidar_points_world, window_outlines_px
-from avsn.sim import camera_model as cm
 
 SELECTED = (255, 200, 0)  # RGB
 OTHER = (170, 170, 170)

@@ -1,0 +1,52 @@
+# The Attention ablation (paper 4, Table 1): the attention heat, the gaze fixed at the center window.
+# fixed_gaze: true makes the pan branch of the 180 actions a no-op that costs nothing: the 60
+# speed x heading commands each appear three times (left, hold, right pans act alike), the policy
+# keeps the same Discrete(180) head. The gaze differs from stage 1 on, so it trains every stage:
+#   avsn-train curriculum --config configs/curriculum_attention.yaml --logdir ../data/runs/attention
+train_preset: avsn
+env_modules: [avsn.envs]
+env_kwargs: {camera: fast, detector: sim, depth: sim, heat: attention, mode: train, fixed_gaze: true}
+stages:
+  # Before any pedestrian appears the attention heat has nobody to predict: the first two stages
+  # run without the model (heat all zero), which makes them 5x faster and identical for every
+  # ablation (they branch from the end of stage 2).
+  - name: goals
+    env: avsn/Inspection-v0
+    env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none}
+    advance: {success: {attempts: 30, at_least: 0.6}}
+    max_steps: 120000
+  - name: obstacles
+    env: avsn/Inspection-v0
+    env_kwargs: {density_scale: 1.0, num_pedestrians: 0, heat: none}
+    advance: {success: {attempts: 30, at_least: 0.6}}
+    max_steps: 80000
+  - name: ped1
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 1}
+    advance:
+      success: {attempts: 30, at_least: 0.6}
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
+    max_steps: 80000
+  - name: ped2
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 2}
+    advance:
+      success: {attempts: 30, at_least: 0.6}
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
+    max_steps: 80000
+  - name: ped3
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 3}
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 100000
+  - name: island
+    env: avsn/Island-v0
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 120000
+  - name: construction
+    env: avsn/Construction-v0
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 120000

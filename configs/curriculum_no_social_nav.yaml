@@ -1,0 +1,40 @@
+# The No Social Nav ablation (paper 4, Table 1): the full observation (attention heat), no proxemic
+# term in the reward (social_reward: false zeroes eq. 6). With no pedestrian in stages 1-2 the
+# proxemic term is zero anyway, so it continues from the Active Vision run's state at the end of
+# stage 2:
+#   avsn-train curriculum --config configs/curriculum_no_social_nav.yaml \
+#       --start-from ../data/runs/av/branches/1_obstacles --logdir ../data/runs/no_social_nav
+train_preset: avsn
+env_modules: [avsn.envs]
+env_kwargs: {camera: fast, detector: sim, depth: sim, heat: attention, mode: train, social_reward: false}
+stages:
+  - name: ped1
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 1}
+    advance:
+      success: {attempts: 30, at_least: 0.6}
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
+    max_steps: 80000
+  - name: ped2
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 2}
+    advance:
+      success: {attempts: 30, at_least: 0.6}
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
+    max_steps: 80000
+  - name: ped3
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 3}
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 100000
+  - name: island
+    env: avsn/Island-v0
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 120000
+  - name: construction
+    env: avsn/Construction-v0
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 120000

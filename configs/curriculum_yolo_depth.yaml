@@ -1,0 +1,41 @@
+# The YOLO+Depth ablation (paper 4, Table 1): detector and depth, no attention heat (the heat vector
+# and the heat in channel 1 are zero throughout). Before pedestrians appear this is the Active
+# Vision run itself (its stages 1-2 already train with heat off), so it continues from that run's
+# state at the end of stage 2:
+#   avsn-train curriculum --config configs/curriculum_yolo_depth.yaml \
+#       --start-from ../data/runs/av/branches/1_obstacles --logdir ../data/runs/yolo_depth
+# Without --start-from it trains these stages from scratch (not the paper's experiment).
+train_preset: avsn
+env_modules: [avsn.envs]
+env_kwargs: {camera: fast, detector: sim, depth: sim, heat: none, mode: train}
+stages:
+  - name: ped1
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 1}
+    advance:
+      success: {attempts: 30, at_least: 0.6}
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
+    max_steps: 80000
+  - name: ped2
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 2}
+    advance:
+      success: {attempts: 30, at_least: 0.6}
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
+    max_steps: 80000
+  - name: ped3
+    env: avsn/Inspection-v0
+    env_kwargs: {num_pedestrians: 3}
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 100000
+  - name: island
+    env: avsn/Island-v0
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 120000
+  - name: construction
+    env: avsn/Construction-v0
+    advance:
+      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
+    max_steps: 120000
