@@ -2,6 +2,7 @@
 
     avsn-eval run --out runs/eval --conditions "Nav2 (forward)" "Nav2 (w/reverse)" --minutes 30
     avsn-eval report --out runs/eval          # tables + figures from whatever units exist
+    avsn-eval run --out runs/eval --backend ray --ray-address auto   # the units as Ray tasks
 
 ``run`` ends with ``report``. Conditions are the paper's names; one without a policy is listed as
 missing in every table. ``--checkpoint "Active Vision=path.pt"`` makes a learned condition runnable.
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .backends import BACKENDS, UnitBackend
 from .conditions import CONDITIONS, WORLDS
 from .report import collect, comparisons
 from .runner import EvalSettings, run
@@ -111,6 +113,24 @@ def _parse_checkpoints(items: list[str]) -> tuple[tuple[str, str], ...]:
     return tuple(out)
 
 
+def _make_backend(ap: argparse.ArgumentParser, args: argparse.Namespace) -> UnitBackend:
+    if args.backend != "ray":
+        if args.ray_address is not None:
+            ap.error("--ray-address needs --backend ray")
+        return BACKENDS.load(args.backend)(max(1, args.workers))
+    from avsn.cluster.session import RayMissing
+
+    try:
+        return BACKENDS.load("ray")(
+            address=args.ray_address,
+            num_cpus=max(1, args.workers),
+            cpus_per_unit=args.cpus_per_unit,
+            max_retries=args.max_retries,
+        )
+    except (RayMissing, ValueError) as err:
+        ap.error(str(err))
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [eval] %(levelname)s %(message)s")
     ap = argparse.ArgumentParser(
@@ -124,7 +144,12 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--minutes", type=float, default=90.0, help="sim minutes per run (paper: 90)")
     r.add_argument("--seeds", nargs="+", type=int, default=[0])
     r.add_argument("--segment-minutes", type=float, default=10.0, help="sim minutes per resumable unit")
-    r.add_argument("--workers", type=int, default=1)
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="local worker processes (with --backend ray: a local Ray's CPUs)",
+    )
     r.add_argument(
         "--source",
         choices=("env", "sim"),
@@ -139,6 +164,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     r.add_argument("--goals-per-window", type=int, default=10)
     r.add_argument("--no-progress", action="store_true")
+    r.add_argument(
+        "--backend",
+        choices=BACKENDS.names(),
+        default="local",
+        help="local: --workers processes here; ray: one Ray task per unit (pip install -e '.[ray]')",
+    )
+    r.add_argument(
+        "--ray-address",
+        default=None,
+        help="the Ray cluster to use (e.g. auto, HOST:6379, ray://HOST:10001); "
+        "default: start a local Ray with --workers CPUs",
+    )
+    r.add_argument("--cpus-per-unit", type=float, default=1.0, help="CPUs each Ray task declares")
+    r.add_argument(
+        "--max-retries", type=int, default=3, help="Ray: reruns of a unit whose worker or node died"
+    )
     p = sub.add_parser("report", help="write tables and figures from the stored units")
     p.add_argument("--out", required=True)
     p.add_argument("--goals-per-window", type=int, default=10)
@@ -154,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
             source=args.source, world_seed=args.world_seed, num_pedestrians=args.num_pedestrians,
             density_scale=args.density_scale, checkpoints=_parse_checkpoints(args.checkpoint),
         )  # fmt: skip
-        results = run(settings, progress=not args.no_progress)
+        backend = _make_backend(ap, args)
+        results = run(settings, progress=not args.no_progress, backend=backend)
         if results:
             thr = [s["sim_min_per_wall_min"] for s in results]
             log.info(

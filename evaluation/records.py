@@ -2,12 +2,15 @@
 
 One row per control step (10 Hz), taken from the contract's ``info`` after the step. Stored as one
 compressed ``.npz`` per unit, written atomically (a temporary file renamed into place), so a file
-that exists is complete.
+that exists is complete. The file's bytes depend on the arrays alone (fixed zip timestamps and
+modes, the fields in one order), so a unit computed twice, on any backend or machine, gives the
+same file byte for byte.
 """
 
 from __future__ import annotations
 
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -72,11 +75,24 @@ class StepRecorder:
         return out
 
 
+# np.savez stamps each member with the wall clock; a fixed stamp makes the file a function of the data
+_ZIP_DATE_TIME = (1980, 1, 1, 0, 0, 0)
+_ZIP_MODE = 0o644 << 16
+
+
 def save_records(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` as a compressed ``.npz`` (readable by ``np.load``), atomically, deterministically."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + f".tmp{os.getpid()}.npz")
-    np.savez_compressed(tmp, **arrays)
+    with zipfile.ZipFile(tmp, mode="w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for key, value in arrays.items():
+            member = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_DATE_TIME)
+            member.compress_type = zipfile.ZIP_DEFLATED
+            member.external_attr = _ZIP_MODE
+            # force_zip64 as np.savez does (large members)
+            with zf.open(member, mode="w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
     os.replace(tmp, path)
 
 

@@ -7,9 +7,10 @@ is the resumption grain: its raw per-step records (``units/<id>.npz``) and its s
 (``units/<id>.json``) are written atomically when it finishes, and a unit whose two files exist is
 never computed again. A killed runner loses at most the units in progress.
 
-Workers are separate processes (one environment and one policy each); the parent shows one tqdm
-bar over all sim steps of the plan and writes ``manifest.json`` (the plan, the settings and the
-conditions that are missing, with the reason).
+A backend (:mod:`avsn.evaluation.backends`) runs the units: by default separate local worker
+processes (one environment and one policy each), or Ray tasks; the parent shows one tqdm bar over
+all sim steps of the plan and writes ``manifest.json`` (the plan, the settings and the conditions
+that are missing, with the reason).
 """
 
 from __future__ import annotations
@@ -17,19 +18,20 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import multiprocessing as mp
 import os
 import platform
-import queue
 import subprocess
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tqdm import tqdm
 
 from .conditions import Condition, get_condition
 from .records import StepRecorder, save_records
+
+if TYPE_CHECKING:
+    from .backends import UnitBackend
 
 log = logging.getLogger(__name__)
 CONTROL_HZ = 10
@@ -215,8 +217,14 @@ def write_manifest(settings: EvalSettings, units: list[Unit], missing: dict[str,
     return path
 
 
-def run(settings: EvalSettings, progress: bool = True) -> list[dict[str, Any]]:
-    """Run every unit of the plan that is not done yet; returns the summaries of those run now."""
+def run(
+    settings: EvalSettings, progress: bool = True, backend: UnitBackend | None = None
+) -> list[dict[str, Any]]:
+    """Run every unit of the plan that is not done yet; returns the summaries of those run now.
+
+    ``backend`` runs the units (:mod:`avsn.evaluation.backends`); default: ``settings.workers``
+    local worker processes.
+    """
     units, missing = plan_units(settings)
     write_manifest(settings, units, missing)
     for name, why in missing.items():
@@ -231,35 +239,18 @@ def run(settings: EvalSettings, progress: bool = True) -> list[dict[str, Any]]:
     if not todo:
         bar.close()
         return results
-    ctx = mp.get_context("spawn")
-    q = ctx.Queue()
-    with ctx.Pool(max(1, settings.workers), initializer=_init_worker, initargs=(q,)) as pool:
-        pending = pool.imap_unordered(_run_unit_star, [(u, settings) for u in todo])
-        remaining = len(todo)
-        while remaining:
-            try:
-                s = pending.next(timeout=0.5)
-                remaining -= 1
-            except mp.TimeoutError:
-                s = None
-            if s is not None and "error" in s:
-                if s["condition"] not in missing:
-                    log.warning("condition %r is missing: %s", s["condition"], s["error"])
-                    missing[s["condition"]] = f"could not be built: {s['error']}"
-                    write_manifest(settings, units, missing)
-            elif s is not None:
-                results.append(s)
-                bar.set_postfix_str(f"{s['unit']} {s['sim_min_per_wall_min']:.1f} sim-min/wall-min")
-            while True:
-                try:
-                    _, n = q.get_nowait()
-                except queue.Empty:
-                    break
-                bar.update(n)
-    while True:
-        try:
-            bar.update(q.get_nowait()[1])
-        except queue.Empty:
-            break
+    if backend is None:
+        from .backends.local import LocalBackend
+
+        backend = LocalBackend(max(1, settings.workers))
+    for s in backend.run_units(todo, settings, bar.update):
+        if "error" in s:
+            if s["condition"] not in missing:
+                log.warning("condition %r is missing: %s", s["condition"], s["error"])
+                missing[s["condition"]] = f"could not be built: {s['error']}"
+                write_manifest(settings, units, missing)
+        else:
+            results.append(s)
+            bar.set_postfix_str(f"{s['unit']} {s['sim_min_per_wall_min']:.1f} sim-min/wall-min")
     bar.close()
     return results
