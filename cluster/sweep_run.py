@@ -48,10 +48,12 @@ def run_sweep(
     num_cpus: int | None,
     max_retries: int,
     refresh_s: float = 30.0,
-    out: TextIO = sys.stdout,
+    out: TextIO | None = None,
     job_fn: Callable[[SweepJob], int] = run_job,
 ) -> SweepOutcome:
-    """Run every job of ``jobs`` that is not done on Ray; print the table every ``refresh_s``."""
+    """Run every job of ``jobs`` that is not done on Ray; print the table (to ``out``, default stdout)
+    every ``refresh_s`` and when a job ends."""
+    out = sys.stdout if out is None else out
     skipped = tuple(j.name for j in jobs if is_done(j))
     todo = [j for j in jobs if j.name not in skipped]
     if skipped:
