@@ -12,7 +12,7 @@
         cpus: 4                         # CPUs the job asks Ray for
 
 ``command`` is the template of every job's argument list (default: the curriculum command above).
-Its fields: ``{python}`` (this interpreter), ``{config}`` (absolute path), ``{logdir}``,
+Its fields: ``{python}`` (the running node's interpreter), ``{config}`` (absolute path), ``{logdir}``,
 ``{seed}``, ``{device}`` (``cpu`` or ``cuda``), ``{condition}``; an item that is exactly
 ``{overrides}`` expands into ``--set KEY=VALUE`` pairs, one per ``set`` entry. The command must
 resume from its ``--logdir`` when rerun and keep ``<logdir>/progress.json`` up to date

@@ -28,6 +28,7 @@ JOB_FILE = "job.json"
 LOG_FILE = "job.log"
 PLAN_FILE = "sweep.json"
 _PR_SET_PDEATHSIG = 1
+PYTHON = "{python}"
 
 
 class JobFailed(RuntimeError):
@@ -60,7 +61,11 @@ def job_logdir(root: str | Path, condition: str, seed: int) -> Path:
 
 
 def plan_jobs(cfg: SweepConfig, root: str | Path) -> list[SweepJob]:
-    """Every (condition, seed) of the sweep, condition by condition, with its command filled in."""
+    """Every (condition, seed) of the sweep, condition by condition, with its command filled in.
+
+    An item that is exactly ``{python}`` stays so until the job starts, and becomes the Python of
+    the node that runs it (a cluster's nodes need not have the driver's interpreter path).
+    """
     root = Path(root).resolve()
     jobs = []
     for cond in cfg.conditions:
@@ -79,6 +84,8 @@ def plan_jobs(cfg: SweepConfig, root: str | Path) -> list[SweepJob]:
                 if item == OVERRIDES:
                     for assignment in cond.set:
                         argv += ["--set", assignment]
+                elif item == PYTHON:
+                    argv.append(PYTHON)  # the interpreter of the node that runs the job: filled in there
                 else:
                     argv.append(item.format(**fields))
             jobs.append(
@@ -128,11 +135,12 @@ def run_job(job: SweepJob) -> int:
         attempt = 1
     state = {"job": job.name, "attempt": attempt, "host": socket.gethostname(), "started_unix": time.time()}
     log_path = logdir / LOG_FILE
+    argv = [sys.executable if item == PYTHON else item for item in job.argv]
     with open(log_path, "ab") as log:
-        log.write(f"--- attempt {attempt} on {state['host']}: {' '.join(job.argv)}\n".encode())
+        log.write(f"--- attempt {attempt} on {state['host']}: {' '.join(argv)}\n".encode())
         log.flush()
         proc = subprocess.Popen(
-            job.argv, cwd=logdir, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            argv, cwd=logdir, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             preexec_fn=_die_with_parent,
         )  # fmt: skip
         _write_json(state_path, {**state, "state": "running", "pid": proc.pid})

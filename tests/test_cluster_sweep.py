@@ -91,7 +91,7 @@ def test_the_default_command_is_the_curriculum_command_with_its_overrides(tmp_pa
     config = str((tmp_path / "configs" / "curriculum.yaml").resolve())
     logdir = str((tmp_path / "root" / "flaky" / "seed1").resolve())
     assert jobs[3].logdir == logdir
-    assert jobs[3].argv == (sys.executable, "-m", "avsn.train_cli", "curriculum", "--config", config,
+    assert jobs[3].argv == ("{python}", "-m", "avsn.train_cli", "curriculum", "--config", config,
                             "--logdir", logdir, "--seed", "1", "--device", "cpu",
                             "--set", "stages=2", "--set", "crash_once_after=0")  # fmt: skip
     assert (jobs[0].num_gpus, jobs[0].argv[11]) == (1, "cuda") and jobs[3].num_gpus == 0

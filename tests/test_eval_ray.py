@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from avsn.evaluation.cli import main
 from avsn.evaluation.runner import EvalSettings, plan_units, run, run_unit, unit_paths
 
 pytest.importorskip("ray")
@@ -96,3 +97,15 @@ def test_a_rerun_on_ray_skips_finished_units(tmp_path, ray_local):
     assert all(after[k] == v for k, v in before.items())  # finished units were not written again
     assert run(s, progress=False, backend=RayBackend()) == []
     assert all(unit_paths(tmp_path / "ray", u)[0].exists() for u in units)
+
+
+def test_avsn_eval_run_with_the_ray_backend_writes_the_run_folder_and_report(tmp_path, ray_local):
+    out = tmp_path / "eval"
+    args = ["--conditions", "Nav2 (forward)", "Active Vision", "--worlds", "island", "--minutes", "0.1",
+            "--segment-minutes", "0.1", "--source", "sim", "--no-progress"]  # fmt: skip
+    assert main(["run", "--out", str(out), *args, "--backend", "ray", "--max-retries", "1"]) == 0
+    assert sorted(p.name for p in (out / "units").iterdir()) == [
+        "nav2_forward__island__s0__k000.json",
+        "nav2_forward__island__s0__k000.npz",
+    ]
+    assert "| Active Vision (ours) | missing |" in (out / "report.md").read_text()
