@@ -2,8 +2,8 @@
 
     seeds: [0, 1, 2]
     max_retries: 2                      # reruns of a job that exited non-zero or whose node died
-    command: ["{python}", "-m", "avsn.train_cli", "curriculum", "--config", "{config}",
-              "--logdir", "{logdir}", "--seed", "{seed}", "--device", "{device}", "{overrides}"]
+    command: ["{python}", "-m", "avsn.train_cli", "curriculum", "--config", "{config}", "--logdir",
+              "{logdir}", "--seed", "{seed}", "--device", "{device}", "--no-progress", "{overrides}"]
     conditions:
       - name: active_vision             # the folder ROOT/<name>/seed<k>
         config: configs/curriculum/active_vision.yaml   # relative to this file's folder
@@ -11,7 +11,8 @@
         device: gpu                     # cpu | gpu (the job asks Ray for one GPU; {device} is cuda)
         cpus: 4                         # CPUs the job asks Ray for
 
-``command`` is the template of every job's argument list (default: the curriculum command above).
+``command`` is the template of every job's argument list (default: the curriculum command above;
+``--no-progress`` because a job's output goes to a log file, its progress to ``progress.json``).
 Its fields: ``{python}`` (the running node's interpreter), ``{config}`` (absolute path), ``{logdir}``,
 ``{seed}``, ``{device}`` (``cpu`` or ``cuda``), ``{condition}``; an item that is exactly
 ``{overrides}`` expands into ``--set KEY=VALUE`` pairs, one per ``set`` entry. The command must
@@ -31,7 +32,7 @@ from avsn.config import ConfigError, load_yaml
 
 DEFAULT_COMMAND = (
     "{python}", "-m", "avsn.train_cli", "curriculum", "--config", "{config}", "--logdir", "{logdir}",
-    "--seed", "{seed}", "--device", "{device}", "{overrides}",
+    "--seed", "{seed}", "--device", "{device}", "--no-progress", "{overrides}",
 )  # fmt: skip
 FIELDS = frozenset({"python", "config", "logdir", "seed", "device", "condition"})
 OVERRIDES = "{overrides}"

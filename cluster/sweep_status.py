@@ -106,8 +106,9 @@ def status_table(statuses: list[JobStatus], now_unix: float | None = None) -> st
             cells = ["-", "-", "-", "-", "-"]
         else:
             ret = "-" if p.last_return is None else f"{p.last_return:.2f}"
-            cells = [f"{p.stage_index + 1}/{p.stages} {p.stage}", f"{p.env_steps:,}", str(p.episodes), ret,
-                     _age(now - p.updated_unix)]  # fmt: skip
+            # stage_index counts from 0; a finished curriculum may report one past its last stage
+            stage = f"{min(p.stage_index + 1, p.stages)}/{p.stages} {p.stage}"
+            cells = [stage, f"{p.env_steps:,}", str(p.episodes), ret, _age(now - p.updated_unix)]
         if s.problem:
             cells[-1] = f"unreadable: {s.problem}"
         rows.append(

@@ -20,6 +20,7 @@ import pytest
 from avsn.cluster.sweep_cli import main
 from avsn.cluster.sweep_config import DEFAULT_COMMAND, load_sweep
 from avsn.cluster.sweep_jobs import SweepJob, plan_jobs
+from avsn.cluster.sweep_status import job_status, status_table
 from avsn.config import ConfigError
 
 # A training command in miniature: `stages` stages of 100 env steps, progress.json after each, a
@@ -92,7 +93,7 @@ def test_the_default_command_is_the_curriculum_command_with_its_overrides(tmp_pa
     logdir = str((tmp_path / "root" / "flaky" / "seed1").resolve())
     assert jobs[3].logdir == logdir
     assert jobs[3].argv == ("{python}", "-m", "avsn.train_cli", "curriculum", "--config", config,
-                            "--logdir", logdir, "--seed", "1", "--device", "cpu",
+                            "--logdir", logdir, "--seed", "1", "--device", "cpu", "--no-progress",
                             "--set", "stages=2", "--set", "crash_once_after=0")  # fmt: skip
     assert (jobs[0].num_gpus, jobs[0].argv[11]) == (1, "cuda") and jobs[3].num_gpus == 0
 
@@ -207,3 +208,19 @@ def _alive(pid: int) -> bool:
     except FileNotFoundError:
         return False
     return status != "Z"  # a zombie has exited (its parent, init, reaps it)
+
+
+def test_the_status_table_reads_each_jobs_progress_and_names_an_unreadable_file(tmp_path):
+    jobs = [SweepJob("a", s, str(tmp_path / "a" / f"seed{s}"), ("true",), 1, 0) for s in (0, 1, 2)]
+    for j in jobs:
+        Path(j.logdir).mkdir(parents=True)
+    done = {"stage": "full", "stage_index": 4, "stages": 4, "env_steps": 1234567, "episodes": 90,
+            "last_return": None, "done": True, "updated_unix": 1000.0}  # fmt: skip
+    (Path(jobs[0].logdir) / "progress.json").write_text(json.dumps(done))
+    (Path(jobs[1].logdir) / "progress.json").write_text(json.dumps({**done, "env_steps": "many"}))
+    table = status_table([job_status(j) for j in jobs], now_unix=1000.0 + 600).splitlines()
+    assert table[2] == "| a | 0 | done | - | 4/4 full | 1,234,567 | 90 | - | 10 min ago |"
+    assert table[3].startswith("| a | 1 | pending | - | - | - | - | - | unreadable: ")
+    assert "env_steps: expected an integer" in table[3]
+    assert table[4] == "| a | 2 | pending | - | - | - | - | - | - |"
+    assert table[-1] == "1/3 jobs done"
