@@ -43,3 +43,12 @@ def test_a_ray_address_needs_the_ray_backend(tmp_path, capsys):
         )
     assert "--ray-address needs --backend ray" in capsys.readouterr().err
     assert not (tmp_path / "eval").exists()
+
+
+def test_a_unit_larger_than_the_local_ray_is_refused(tmp_path, capsys):
+    pytest.importorskip("ray")
+    with pytest.raises(SystemExit):
+        main(["run", "--out", str(tmp_path / "eval"), "--conditions", "Nav2 (forward)", "--backend", "ray",
+              "--workers", "2", "--cpus-per-unit", "3"])  # fmt: skip
+    assert "exceeds the local Ray's 2 CPUs" in capsys.readouterr().err
+    assert not (tmp_path / "eval").exists()

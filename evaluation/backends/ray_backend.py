@@ -89,6 +89,8 @@ class RayBackend:
             raise ValueError(f"cpus_per_unit must be > 0, got {cpus_per_unit}")
         if max_retries < 0:
             raise ValueError(f"max_retries must be >= 0, got {max_retries}")
+        if address is None and num_cpus is not None and cpus_per_unit > num_cpus:
+            raise ValueError(f"cpus_per_unit ({cpus_per_unit:g}) exceeds the local Ray's {num_cpus} CPUs")
         self.address = address
         self.num_cpus = num_cpus
         self.cpus_per_unit = cpus_per_unit
@@ -101,6 +103,11 @@ class RayBackend:
         if not units:
             return
         with ray_session(self.address, self.num_cpus) as ray:
+            cpus = ray.cluster_resources().get("CPU", 0)
+            if self.cpus_per_unit > cpus:  # no node could ever run a unit: it would wait forever
+                raise ValueError(
+                    f"cpus_per_unit ({self.cpus_per_unit:g}) exceeds the cluster's {cpus:g} CPUs"
+                )
             task = ray.remote(compute_unit_files).options(
                 num_cpus=self.cpus_per_unit,
                 max_retries=self.max_retries,
