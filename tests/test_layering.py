@@ -67,13 +67,29 @@ def part_of(module: str) -> str | None:
     return "bottom"
 
 
-def imports_of(source: str, module: str, is_package: bool, known: set[str]) -> list[tuple[str, int]]:
-    """``(imported module, line)`` for every import in ``source``, relative ones resolved.
+def _type_checking_only(tree: ast.AST) -> set[int]:
+    """ids of the import nodes under ``if TYPE_CHECKING:`` (they never run)."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            out |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    return out
+
+
+def imports_of(
+    source: str, module: str, is_package: bool, known: set[str], run_time_only: bool = False
+) -> list[tuple[str, int]]:
+    """``(imported module, line)`` for every import in ``source``, relative ones resolved;
+    ``run_time_only`` leaves out the imports under ``if TYPE_CHECKING:``.
 
     ``from X import Y`` names ``X.Y`` when that is a project module, else ``X``."""
     package = module if is_package else module.rpartition(".")[0]
     out = []
-    for node in ast.walk(ast.parse(source)):
+    tree = ast.parse(source)
+    skip = _type_checking_only(tree) if run_time_only else set()
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             out += [(a.name, node.lineno) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -111,7 +127,8 @@ def import_graph() -> dict[str, set[str]]:
     known = set(files)
     graph = {}
     for name, path in files.items():
-        imported = imports_of(path.read_text(), name, path.name == "__init__.py", known)
+        # a circle matters where it runs: type-only imports (under TYPE_CHECKING) never do
+        imported = imports_of(path.read_text(), name, path.name == "__init__.py", known, run_time_only=True)
         graph[name] = {t for t, _ in imported if t in known and t != name}
     return graph
 
