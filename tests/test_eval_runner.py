@@ -92,7 +92,7 @@ def test_a_condition_that_cannot_be_built_is_reported_missing(tmp_path):
 def test_a_bug_in_a_conditions_arguments_fails_the_run_loudly(tmp_path, monkeypatch):
     """Only named failures (checkpoint missing, resource unavailable) make a condition missing;
     a policy given an argument it does not take is a bug and must not become a 'missing' cell."""
-    from avsn.evaluation import runner
+    from avsn.evaluation import units as runner
     from avsn.evaluation.conditions import Condition
 
     broken = Condition("Nav2 (forward)", "nav2", policy_kwargs={"no_such_argument": 1})

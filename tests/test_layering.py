@@ -21,8 +21,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-RANKS = {"bottom": 0, "runtime": 1, "sim": 2, "perception": 2, "agent": 2, "envs": 3, "record": 3, "web": 4, "cluster": 3,
-         "evaluation": 4, "commands": 5}  # fmt: skip
+RANKS = {"bottom": 0, "runtime": 1, "sim": 2, "perception": 2, "agent": 2, "envs": 3, "record": 3,
+         "cluster": 3, "web": 4, "evaluation": 4, "commands": 5}  # fmt: skip
 COMMANDS = {"avsn.train_cli", "avsn.dataset_cli", "avsn.parts_cli"}
 NO_HEAVY_IMPORTS = {"runtime": ("torch", "pybullet")}
 

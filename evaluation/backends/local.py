@@ -7,7 +7,7 @@ import queue
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from ..runner import EvalSettings, Unit, _init_worker, _run_unit_star
+from ..units import EvalSettings, Unit, _init_worker, _run_unit_star
 
 
 class LocalBackend:

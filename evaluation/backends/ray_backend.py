@@ -25,7 +25,7 @@ from typing import Any
 
 from avsn.cluster.session import import_ray, ray_session
 
-from ..runner import EvalSettings, Unit, run_unit, unit_paths
+from ..units import EvalSettings, Unit, run_unit, unit_paths
 
 # Failures a second attempt can get past; everything else is a bug and fails loudly.
 RETRIED: tuple[type[BaseException], ...] = (OSError,)
