@@ -105,3 +105,35 @@ def test_dreamer_policy_state_is_recurrent_and_reset_clears_it():
     assert torch.count_nonzero(pol.state[0]) == 0
     cmd = pol.act({"x": np.ones(3, np.float32)})
     assert cmd.action_index in (0, 1) and cmd.linear_mps == 0.0  # not a rover action space
+
+
+class _Payload:
+    """Unpickling this runs code: a policy file carrying it must be refused, not loaded."""
+
+    def __reduce__(self):
+        return (print, ("payload ran",))
+
+
+def test_a_policy_file_that_carries_code_is_refused(tmp_path, capsys):
+    from avsn.errors import CheckpointFormatError
+
+    path = tmp_path / "policy.pt"
+    torch.save({"format": "avsn-dreamer-policy", "version": 1, "model": _Payload()}, path)
+    with pytest.raises(CheckpointFormatError, match="refused"):
+        load_policy("dreamer", checkpoint=str(path))
+    assert "payload ran" not in capsys.readouterr().out
+
+
+def test_dreamer_without_a_checkpoint_names_how_to_get_one():
+    from avsn.agent.shipped import shipped_policy
+    from avsn.errors import Unavailable
+
+    try:
+        path = shipped_policy()
+    except Unavailable as e:  # no policy ships yet: the error says which command trains it
+        assert "avsn-train curriculum --config configs/curriculum_active_vision.yaml" in str(e)
+            with pytest.raises(Unavailable):
+            load_policy("dreamer")
+    else:
+        pol = load_policy("dreamer")
+        assert pol.meta is not None and path.name == "active_vision.pt"
