@@ -132,7 +132,7 @@ def test_dreamer_without_a_checkpoint_names_how_to_get_one():
         path = shipped_policy()
     except Unavailable as e:  # no policy ships yet: the error says which command trains it
         assert "avsn-train curriculum --config configs/curriculum_active_vision.yaml" in str(e)
-            with pytest.raises(Unavailable):
+        with pytest.raises(Unavailable):
             load_policy("dreamer")
     else:
         pol = load_policy("dreamer")
