@@ -18,7 +18,13 @@ from .conditions import CONDITIONS, WORLDS
 from .records import concatenate, load_records
 from .stats import PLANNED_COMPARISONS, Comparison, compare_family
 
-EXTRA_COMPARISONS = (("Nav2 (w/reverse)", "Nav2 (forward)"),)  # not in the paper: a family of its own
+# not in the paper: a family of its own (Holm-corrected apart from the paper's planned one), so
+# that Active Vision meets every other condition, and the two Nav2 variants each other
+EXTRA_COMPARISONS = (
+    ("Active Vision", "YOLO+Depth"),
+    ("Active Vision", "Nav2 (forward)"),
+    ("Nav2 (w/reverse)", "Nav2 (forward)"),
+)
 
 
 @dataclasses.dataclass
