@@ -41,6 +41,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="another run's branch folder (RUN/branches/<k>_<stage>) to start from (overrides start_from)",
     )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="DreamerV3 setting over the preset's (repeatable; a resumed run must keep the same)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--device", choices=["auto", "cpu", "cuda"], default="auto", help="auto: CUDA when present"
@@ -133,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         cur = load_curriculum(args.config)
+        if args.overrides:
+            cur = dataclasses.replace(cur, overrides=[*cur.overrides, *args.overrides])
         if args.start_from:
             cur = dataclasses.replace(cur, start_from=args.start_from)
             check_curriculum(cur, args.config)

@@ -22,6 +22,7 @@ import torch
 from avsn.checkpoint import seed_everything
 from avsn.config import ConfigError, to_dict
 
+from .curriculum import train_presets
 from .trainer import TrainConfig, Trainer
 
 log = logging.getLogger("avsn.agent")
@@ -59,6 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--train-ratio", type=float, default=d.train_ratio, help="replayed steps per env step")
     p.add_argument("--preset", default=d.preset, help="DreamerV3 size preset (presets.yaml)")
+    p.add_argument(
+        "--train-preset",
+        default=None,
+        help="training preset (train_presets.yaml, e.g. avsn): its settings become these options' defaults",
+    )
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--logdir", default=d.logdir)
@@ -85,7 +91,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [agent] %(levelname)s %(message)s")
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    known, _ = parser.parse_known_args(argv)
+    if known.train_preset:
+        presets = train_presets()
+        if known.train_preset not in presets:
+            parser.error(
+                f"--train-preset: unknown preset {known.train_preset!r} (known: {', '.join(presets)})"
+            )
+        # TrainConfig field -> option dest where they differ; options given on the command line win
+        dests = {"save_every_s": "save_every"}
+        parser.set_defaults(**{dests.get(k, k): v for k, v in presets[known.train_preset].items()})
+    args = parser.parse_args(argv)
     if args.bench:
         from . import bench
 
