@@ -137,3 +137,24 @@ def record_lockstep_run(tmp_path, config_text: str, record, frames: int, tag: st
     recs = read_recording(record)[:frames]
     assert [r["frame_id"] for r in recs] == list(range(frames))
     return recs
+
+
+# The lockstep pipeline (sim -> frame_acquisition -> fusion -> rl with a random policy that records
+# what it saw) as a run-config template: {frames}, {cache}, {record}; tests append roles to it.
+LOCKSTEP_PIPELINE = """
+clock: lockstep
+lockstep_tick_limit: {frames}
+roles:
+  - {{name: sim, kind: sim, heartbeat_s: 0.5, startup_timeout_s: 60, params: {{world: island, seed: 1}}}}
+  - {{name: frame_acquisition, kind: frame_acquisition, heartbeat_s: 0.5, params: {{source: sim}}}}
+  - name: fusion
+    kind: fusion
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {{detector: sim, depth: sim, lut_cache_dir: "{cache}"}}
+  - name: rl
+    kind: rl
+    heartbeat_s: 0.5
+    startup_timeout_s: 60
+    params: {{policy: random, policy_params: {{seed: 3}}, record: "{record}"}}
+"""

@@ -5,30 +5,14 @@ and actions. Both drive with the same seeded random policy; rl records what it s
 from __future__ import annotations
 
 import numpy as np
-from runtime_helpers import record_lockstep_run
+from runtime_helpers import LOCKSTEP_PIPELINE, record_lockstep_run
 
 from avsn.agent.policy import load_policy
 from avsn.command import OBSERVATION_KEYS, policy_inputs
 from avsn.envs.env import AVSNEnv
 
 FRAMES = 12
-CONFIG = """
-clock: lockstep
-lockstep_tick_limit: {frames}
-roles:
-  - {{name: sim, kind: sim, heartbeat_s: 0.5, startup_timeout_s: 60, params: {{world: island, seed: 1}}}}
-  - {{name: frame_acquisition, kind: frame_acquisition, heartbeat_s: 0.5, params: {{source: sim}}}}
-  - name: fusion
-    kind: fusion
-    heartbeat_s: 0.5
-    startup_timeout_s: 60
-    params: {{detector: sim, depth: sim, lut_cache_dir: "{cache}"}}
-  - name: rl
-    kind: rl
-    heartbeat_s: 0.5
-    startup_timeout_s: 60
-    params: {{policy: random, policy_params: {{seed: 3}}, record: "{record}"}}
-"""
+CONFIG = LOCKSTEP_PIPELINE
 
 
 def test_pipeline_and_environment_agree_byte_for_byte(tmp_path, monkeypatch):

@@ -8,33 +8,21 @@ import subprocess
 import sys
 
 import numpy as np
-from runtime_helpers import record_lockstep_run
+from runtime_helpers import LOCKSTEP_PIPELINE, record_lockstep_run
 
 from avsn.agent.role import read_recording
 from avsn.record.mcap_file import Recording
 
 FRAMES = 12
-CONFIG = """
-clock: lockstep
-lockstep_tick_limit: {frames}
-roles:
-  - {{name: sim, kind: sim, heartbeat_s: 0.5, startup_timeout_s: 60, params: {{world: island, seed: 1}}}}
-  - {{name: frame_acquisition, kind: frame_acquisition, heartbeat_s: 0.5, params: {{source: sim}}}}
-  - name: fusion
-    kind: fusion
-    heartbeat_s: 0.5
-    startup_timeout_s: 60
-    params: {{detector: sim, depth: sim, lut_cache_dir: "{cache}"}}
-  - name: rl
-    kind: rl
-    heartbeat_s: 0.5
-    startup_timeout_s: 60
-    params: {{policy: random, policy_params: {{seed: 3}}, record: "{record}"}}
+CONFIG = (
+    LOCKSTEP_PIPELINE
+    + """\
   - name: recorder
     kind: avsn.record.recorder:RecorderRole
     rate_hz: 200
     params: {{path: "{mcap}"}}
 """
+)
 REPLAY = "import sys; from avsn.record.cli import replay_main; sys.exit(replay_main())"
 
 
