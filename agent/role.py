@@ -26,9 +26,11 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from avsn.runtime.params_check import check_file, check_name
 from avsn.runtime.role import Role
+from avsn.runtime.wiring import Wiring
 
-from .policy import OBSERVATION_KEYS, Command, load_policy
+from .policy import OBSERVATION_KEYS, Command, available_policies, load_policy
 
 OBSERVATION_BLOCK = "r1_observation"
 ACTION_BLOCK = "r1_action"
@@ -80,14 +82,18 @@ class RLRole(Role):
         policy_params: dict[str, Any] = dataclasses.field(default_factory=dict)
         record: str | None = None  # msgpack file of every step (observation + command)
 
+    @classmethod
+    def validate_params(cls, params: Params) -> None:
+        # TODO(merge): avsn.registry.POLICIES once the layering branch adds it
+        check_name("policy", params.policy, available_policies(), "policy")
+        for key in ("checkpoint", "weights"):
+            check_file(f"policy_params.{key}", params.policy_params.get(key), f"policy {key}")
+
     def __init__(self, ctx, params: Params):
         super().__init__(ctx, params)
         self.policy = load_policy(params.policy, **params.policy_params)
         blocks = ctx.layout.blocks
-        self.trigger = OBSERVATION_BLOCK
-        self.inputs = [OBSERVATION_BLOCK]
-        self.required = {OBSERVATION_BLOCK}
-        self.outputs = [ACTION_BLOCK]
+        inputs, latest = [OBSERVATION_BLOCK], []
         self.sensor_keys = [k for k in self.policy.inputs if k in SENSOR_FIELDS]
         for key in self.sensor_keys:
             block = SENSOR_FIELDS[key][0]
@@ -95,17 +101,24 @@ class RLRole(Role):
                 raise RLRoleError(
                     f"rl: policy {params.policy!r} reads {key!r} from block {block!r}, which this run lacks"
                 )
-            if block not in self.inputs:
-                self.inputs.append(block)
-                self.required.add(block)
+            if block not in inputs:
+                inputs.append(block)
         unknown = [k for k in self.policy.inputs if k not in SENSOR_FIELDS and k not in OBSERVATION_KEYS]
         if unknown:
             raise RLRoleError(f"rl: policy {params.policy!r} reads unknown inputs {unknown}")
         if EPISODE_BLOCK in blocks:
             # optional (not required) and read as the latest value: a run without a sim (video,
             # camera) never writes it, and lockstep must not wait for it
-            self.inputs.append(EPISODE_BLOCK)
-            self.latest_inputs = {EPISODE_BLOCK}
+            inputs.append(EPISODE_BLOCK)
+            latest.append(EPISODE_BLOCK)
+        self.wiring = Wiring(
+            inputs=inputs,
+            # the observation and every sensor block the policy reads (not world_truth)
+            required=[b for b in inputs if b not in latest],
+            trigger=OBSERVATION_BLOCK,
+            latest=latest,
+            outputs=[ACTION_BLOCK],
+        )
         self._episode: int | None = None
         self._record = None
 
@@ -119,7 +132,7 @@ class RLRole(Role):
     def step(self, inputs) -> None:
         obs = inputs[OBSERVATION_BLOCK]
         truth = inputs.get(EPISODE_BLOCK)
-        if truth is not None and truth.valid:
+        if truth and truth.valid:
             episode = int(truth.data["episode"])
             if self._episode is not None and episode != self._episode:
                 self.policy.reset()
@@ -158,13 +171,13 @@ class RLRole(Role):
 
     def on_unusable_inputs(self, inputs, missing) -> None:
         obs = inputs.get(OBSERVATION_BLOCK)
-        reason = STOP_STALE if any(inputs.get(b) is None for b in missing) else STOP_INVALID
-        frame_id = obs.frame_id if obs is not None else self._last_answer()
+        reason = STOP_STALE if any(not inputs[b].ok for b in missing) else STOP_INVALID
+        frame_id = obs.frame_id if obs else self._last_answer()
         self._write(None, reason, frame_id)
 
     def _last_answer(self) -> int:
         out = self.writers[ACTION_BLOCK]
-        return out.latest_meta()[2] if out.publish_count else -1
+        return out.latest_meta().frame_id if out.publish_count else -1
 
     def teardown(self) -> None:
         try:

@@ -28,6 +28,8 @@ from typing import Any
 
 from tqdm import tqdm
 
+from avsn.runtime import semaphores
+
 from .conditions import Condition, get_condition
 from .records import StepRecorder, save_records
 
@@ -228,12 +230,14 @@ def run(settings: EvalSettings, progress: bool = True) -> list[dict[str, Any]]:
     bar = tqdm(total=sum(u.steps for u in units), initial=done_steps, unit="step", disable=not progress,
                desc="avsn-eval", smoothing=0.05)  # fmt: skip
     results = []
+    semaphores.sweep()  # what a killed (killpg) evaluation of ours left in /dev/shm
     if not todo:
         bar.close()
         return results
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     with ctx.Pool(max(1, settings.workers), initializer=_init_worker, initargs=(q,)) as pool:
+        semaphores.record(q, pool)  # named semaphores: swept by the next run if we are killed
         pending = pool.imap_unordered(_run_unit_star, [(u, settings) for u in todo])
         remaining = len(todo)
         while remaining:
@@ -262,4 +266,5 @@ def run(settings: EvalSettings, progress: bool = True) -> list[dict[str, Any]]:
         except queue.Empty:
             break
     bar.close()
+    semaphores.forget()
     return results

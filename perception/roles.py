@@ -30,10 +30,13 @@ from typing import Any
 
 import numpy as np
 
+from avsn.runtime.params_check import check_file, check_name
 from avsn.runtime.role import Role
+from avsn.runtime.wiring import Wiring
 from avsn.sim import camera_model as cm
 
-from .detectors import resolve_detector_name
+from .depth import available_depth_sources
+from .detectors import available_detectors, resolve_detector_name
 from .fusion import FusionConfig
 from .lut_bank import LutBank
 from .pipeline import Perception, rectified_view
@@ -63,13 +66,16 @@ class FrameAcquisitionRole(Role):
             )
         if params.source == "video" and not params.path:
             raise PerceptionRoleError("frame_acquisition: source 'video' needs a path")
-        self.outputs = ["fisheye_frame"]
+        self.wiring = Wiring(outputs=["fisheye_frame"])
         if params.source == "sim":
             if "camera_raw" not in ctx.layout.blocks:
                 raise PerceptionRoleError("frame_acquisition: source 'sim' needs the sim role (camera_raw)")
-            self.inputs = ["camera_raw"]
-            self.required = {"camera_raw"}
-            self.trigger = "camera_raw"
+            self.wiring = Wiring(
+                inputs=["camera_raw"],
+                required=["camera_raw"],
+                trigger="camera_raw",
+                outputs=["fisheye_frame"],
+            )
         self.source = None
         n = cm.FISHEYE_SIZE_PX
         self._no_depth = np.zeros((n, n), np.float32)
@@ -132,25 +138,38 @@ class FusionRole(Role):
         lut_cache_dir: str | None = None
         seed: int = 0  # detector noise seed (use the sim's seed to match the environment)
 
+    @classmethod
+    def validate_params(cls, params: Params) -> None:
+        check_name("detector", params.detector, [*available_detectors(), "auto"], "detector")
+        check_name("depth", params.depth, [*available_depth_sources(), "auto"], "depth source")
+        check_file("stats", params.stats, "fusion statistics")
+        for key in ("model", "weights"):
+            check_file(f"detector_params.{key}", params.detector_params.get(key), f"detector {key}")
+        check_file("depth_params.model", params.depth_params.get("model"), "depth model")
+
     def __init__(self, ctx, params: Params):
         super().__init__(ctx, params)
         blocks = ctx.layout.blocks
-        self.inputs = ["fisheye_frame"]
-        self.required = {"fisheye_frame"}
-        self.trigger = "fisheye_frame"
-        self.outputs = ["r1_observation"]
+        inputs, latest = ["fisheye_frame"], []
         self.has_state = "robot_state" in blocks
         if self.has_state:
-            self.inputs.append("robot_state")
+            inputs.append("robot_state")
         if "r1_action" in blocks:  # feedback from downstream: never waited for
-            self.inputs.append("r1_action")
-            self.latest_inputs.add("r1_action")
+            inputs.append("r1_action")
+            latest.append("r1_action")
         if "attention_heatmap" in blocks:
-            self.inputs.append("attention_heatmap")
+            inputs.append("attention_heatmap")
             # in lockstep the heatmap of the same frame is waited for (attention_inference answers
             # every frame there), so a lockstep run is reproducible; in realtime it is the latest
             if ctx.clock != "lockstep":
-                self.latest_inputs.add("attention_heatmap")
+                latest.append("attention_heatmap")
+        self.wiring = Wiring(
+            inputs=inputs,
+            required=["fisheye_frame"],
+            trigger="fisheye_frame",
+            latest=latest,
+            outputs=["r1_observation"],
+        )
         self.window = cm.CENTER_WINDOW
         self._perception: dict[tuple[str, str], Perception] = {}
 
@@ -181,12 +200,12 @@ class FusionRole(Role):
         frame = inputs["fisheye_frame"]
         fresh = FRESH_FRAME
         action = inputs.get("r1_action")
-        if action is not None and action.valid:
+        if action and action.valid:
             self.window = min(max(int(action.data["vis_window"]), 0), len(cm.WINDOW_YAWS_DEG) - 1)
             fresh |= FRESH_ACTION
         heat = inputs.get("attention_heatmap")
         heatmap = None
-        if heat is not None and heat.valid:
+        if heat and heat.valid:
             age_s = (time.monotonic_ns() - heat.capture_ns) * 1e-9
             if (
                 self.ctx.clock == "lockstep"
@@ -205,7 +224,7 @@ class FusionRole(Role):
         )
         percept = self._perception_for(has_ids, has_depth).perceive(view, self.window, heatmap)
         state = inputs.get("robot_state")
-        if state is not None and state.valid:
+        if state and state.valid:
             imu, target, vel = state.data["imu"], state.data["target"], state.data["velocities"]
             fresh |= FRESH_ROBOT_STATE
         else:
@@ -225,7 +244,5 @@ class FusionRole(Role):
         # no usable frame (a finished video, a stalled camera): say "no meaningful observation"
         frame = inputs.get("fisheye_frame")
         out = self.writers["r1_observation"]
-        last = out.latest_meta()[2] if out.publish_count else 0
-        self.write(
-            "r1_observation", None, valid=False, frame_id=frame.frame_id if frame is not None else last
-        )
+        last = out.latest_meta().frame_id if out.publish_count else 0
+        self.write("r1_observation", None, valid=False, frame_id=frame.frame_id if frame else last)

@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from .role import Role
+from .wiring import Wiring
 
 
 def pattern_base(shape: tuple[int, ...]) -> np.ndarray:
@@ -41,9 +42,7 @@ class TestPatternSource(Role):
 
     def __init__(self, ctx, params):
         super().__init__(ctx, params)
-        self.outputs = [params.output]
-        self.clock_owner = True
-        self.answer = params.answer
+        self.wiring = Wiring(outputs=[params.output], answer=params.answer)
 
     def setup(self):
         shape = self.ctx.layout.blocks[self.params.output].fields["image"].shape
@@ -70,12 +69,14 @@ class Relay(Role):
 
     def __init__(self, ctx, params):
         super().__init__(ctx, params)
-        self.inputs = [params.input] + ([params.feedback] if params.feedback else [])
-        self.required = {params.input}
-        self.outputs = [params.output]
-        self.trigger = params.input
-        if params.feedback:
-            self.latest_inputs = {params.feedback}
+        feedback = [params.feedback] if params.feedback else []
+        self.wiring = Wiring(
+            inputs=[params.input, *feedback],
+            required=[params.input],
+            outputs=[params.output],
+            trigger=params.input,
+            latest=feedback,
+        )
 
     def step(self, inputs):
         s = inputs[self.params.input]
@@ -93,10 +94,9 @@ class Sink(Role):
 
     def __init__(self, ctx, params):
         super().__init__(ctx, params)
-        self.inputs = [params.input]
-        self.required = {params.input}
-        self.outputs = [params.answer]
-        self.trigger = params.input
+        self.wiring = Wiring(
+            inputs=[params.input], required=[params.input], outputs=[params.answer], trigger=params.input
+        )
 
     def setup(self):
         self.latencies_ms: list[float] = []

@@ -2,16 +2,19 @@
 
 ARCHITECTURE.md "Block protocol". Binary form (all little-endian, offsets in bytes):
 
-    header (256 B)  u64 words: 0 magic "AVSNBLK1", 1 version, 2 header size, 3 slots,
+    header (256 B)  u64 words: 0 magic "AVSNBLK2", 1 version, 2 header size, 3 slots,
                     4 logical size, 5 slot size, 6-7 layout hash (16 B), 8 writer pid;
-                    16 latest slot index, 17 publish count (own cache line, written per publish);
+                    16 latest slot index, 17 publish count (own cache line, written per publish;
+                    its low 32 bits are the futex word waiting readers sleep on);
                     24 read retries, 25 read failures (written by readers, approximate)
     slot i          meta (64 B): i64 seqlock counter, capture_ns, publish_ns, frame_id, valid,
                     publish number (1 = the block's first write)
                     then the fields at the offsets of the BlockSpec
 
 Writer: pick slot ``(latest + 1) % N``, make its seq odd, fill meta and fields, make seq even
-(``+2`` in total), then publish the index in ``latest`` and bump the publish count. Reader: load
+(``+2`` in total), then publish the index in ``latest``, bump the publish count and wake the
+readers sleeping on it (:mod:`.futex`; the magic's "2" is this protocol: a writer that wakes).
+Reader: load
 ``latest``, load that slot's seq, copy the whole slot out, load seq again; accept only if it was
 even and unchanged, else retry (bounded, counted). With N slots the writer must lap N-1 other
 slots before it can touch the one a reader is copying, so retries are rare unless the writer is
@@ -28,22 +31,34 @@ barriers (``ldar`` / ``dmb ishld``) after the first seq load and before the seco
 cannot emit them, so that port needs a small C helper (or ``std::atomic`` via a compiled module).
 
 A reader never hands out a view into shared memory: :meth:`Block.read` returns a
-:class:`Snapshot` whose arrays live in private memory (one copy of the slot per read).
+:class:`Snapshot` whose arrays live in private memory (one copy of the slot per read), or an
+:class:`Empty` / :class:`Stale` / :class:`Torn` outcome saying why there is none (.snapshot).
 """
 
 from __future__ import annotations
 
-import dataclasses
+import enum
 import os
+import sys
 import time
 from typing import Any
 
 import numpy as np
 
+from . import futex
+from .block_check import BlockWriteError, checked_fields
+from .errors import BlockError
 from .layout import HEADER_SIZE, SLOT_META_SIZE, BlockSpec
-from .shm import open_segment, segment_name, unlink_segment
+from .shm import open_segment, pid_alive, segment_name, unlink_segment
+from .snapshot import EMPTY, Empty, ReadOutcome, SlotMeta, Snapshot, Stale, Torn
 
-MAGIC = int.from_bytes(b"AVSNBLK1", "little")
+__all__ = [
+    "Block", "BlockError", "BlockExists", "BlockMismatch", "BlockMissing", "BlockWriteError", "Empty",
+    "PollMode", "ReadOutcome", "SlotMeta", "Snapshot", "Stale", "Torn", "WriterConflict",
+]  # fmt: skip
+
+# "2": writers wake futex waiters; a reader of this protocol would sleep forever on a "1" writer
+MAGIC = int.from_bytes(b"AVSNBLK2", "little")
 _H_MAGIC, _H_VERSION, _H_HEADER, _H_SLOTS, _H_SIZE, _H_SLOT_SIZE, _H_HASH0, _H_HASH1, _H_PID = range(9)
 _H_LATEST, _H_COUNT = 16, 17
 _H_RETRIES, _H_FAILURES = 24, 25
@@ -51,8 +66,8 @@ _M_SEQ, _M_CAPTURE, _M_PUBLISH, _M_FRAME, _M_VALID, _M_NUMBER = range(6)
 DEFAULT_MAX_RETRIES = 100
 
 
-class BlockError(RuntimeError):
-    """Base class of block errors."""
+class BlockExists(BlockError):
+    """``create`` found the segment already there (another run with this id, or a killed one)."""
 
 
 class BlockMissing(BlockError):
@@ -63,43 +78,34 @@ class BlockMismatch(BlockError):
     """The segment exists but was made from another declaration (magic, version, hash or size)."""
 
 
-class BlockWriteError(BlockError, ValueError):
-    """A write was refused (missing/extra field, wrong dtype or shape); the block is unchanged."""
-
-
 class WriterConflict(BlockError):
     """Another live process already writes this block (one writer per block)."""
 
 
-@dataclasses.dataclass
-class Snapshot:
-    """A private copy of one published slot. ``seq`` is the write's publish number (1, 2, ...).
+class PollMode(enum.Enum):
+    """How :meth:`Block.wait_newer` waits (docs/runtime.md "Waiting" for what each costs)."""
 
-    ``data`` maps field name -> ndarray for array fields and a numpy scalar (``np.int32`` ...) for
-    scalar fields (shape ``[]``), all in this process's own memory.
-    """
+    FUTEX = "futex"  # sleep in the kernel until the write wakes us (polls with SLEEP off Linux)
+    SPIN = "spin"  # re-read the counter in a loop: lowest latency, burns a core
+    YIELD = "yield"  # sched_yield between reads: a core when idle, a scheduler slice under load
+    SLEEP = "sleep"  # 50 us sleeps: little CPU, adds the timer slack to the latency
 
-    seq: int
-    capture_ns: int
-    publish_ns: int
-    frame_id: int
-    valid: bool
-    data: dict[str, np.ndarray]
-
-    def age_s(self, now_ns: int | None = None) -> float:
-        """Seconds since ``capture_ns`` (CLOCK_MONOTONIC, comparable across processes)."""
-        return ((time.monotonic_ns() if now_ns is None else now_ns) - self.capture_ns) * 1e-9
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self.data[name]
+    @classmethod
+    def parse(cls, value: PollMode | str) -> PollMode:
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(value)
+        except ValueError:
+            known = ", ".join(m.value for m in cls)
+            raise ValueError(f"poll must be one of {known}; got {value!r}") from None
 
 
 class Block:
     """A handle on one block segment. Use :meth:`create` (owner) or :meth:`attach`.
 
-    Outcome of the last :meth:`read` is in ``last_outcome``: ``"ok"``, ``"empty"`` (never
-    written), ``"stale"`` (older than asked) or ``"torn"`` (every retry overlapped a write).
-    ``retries`` and ``failures`` count this handle's retried copies and given-up reads.
+    :meth:`read` returns a :data:`ReadOutcome`. ``retries`` and ``failures`` count this handle's
+    retried copies and given-up (torn) reads.
     """
 
     def __init__(self, spec: BlockSpec, run_id: str, shm, owner: bool, max_retries: int):
@@ -110,11 +116,12 @@ class Block:
         self.max_retries = max_retries
         self.retries = 0
         self.failures = 0
-        self.last_outcome = "empty"
         self._shm = shm
         self._claimed = False
         buf = shm.buf
         self._hdr = np.ndarray((32,), np.uint64, buffer=buf, offset=0)
+        # the publish count's low 32 bits (little-endian: its first 4 bytes)
+        self._futex_addr = self._hdr.ctypes.data + _H_COUNT * 8 + (4 if sys.byteorder == "big" else 0)
         self._metas = []
         self._slots_u8 = []
         self._fields = []  # per slot: list of (name, view)
@@ -153,7 +160,7 @@ class Block:
         try:
             shm = open_segment(name, create=True, size=spec.total_size)
         except FileExistsError as e:
-            raise BlockError(f"segment {name} already exists (another run with id '{run_id}'?)") from e
+            raise BlockExists(f"segment {name} already exists (another run with id '{run_id}'?)") from e
         block = cls(spec, run_id, shm, owner=True, max_retries=max_retries)
         hdr = block._hdr
         hdr[_H_VERSION] = spec.version
@@ -239,45 +246,14 @@ class Block:
         """(retries, failures) summed over every reader of this block (approximate)."""
         return int(self._hdr[_H_RETRIES]), int(self._hdr[_H_FAILURES])
 
-    def latest_meta(self) -> tuple[int, int, int, bool]:
-        """(publish number, capture_ns, frame_id, valid) of the latest slot, no copy (may race)."""
+    def latest_meta(self) -> SlotMeta:
+        """The latest slot's number, capture_ns, frame_id and valid flag, no copy (may race)."""
         meta = self._metas[int(self._hdr[_H_LATEST])]
-        return int(meta[_M_NUMBER]), int(meta[_M_CAPTURE]), int(meta[_M_FRAME]), bool(meta[_M_VALID])
+        return SlotMeta(
+            int(meta[_M_NUMBER]), int(meta[_M_CAPTURE]), int(meta[_M_FRAME]), bool(meta[_M_VALID])
+        )
 
     # ------------------------------------------------------------------ write
-    def _check(self, data: dict[str, Any] | None, valid: bool) -> list[np.ndarray]:
-        name = self.spec.name
-        if data is None:
-            if valid:
-                raise BlockWriteError(f"block '{name}': data=None is only allowed with valid=False")
-            return []
-        if not isinstance(data, dict):
-            raise BlockWriteError(f"block '{name}': expected a dict of fields, got {type(data).__name__}")
-        out = []
-        for fname, dtype, shape in self._wlayout:
-            try:
-                value = data[fname]
-            except KeyError:
-                raise BlockWriteError(f"block '{name}': missing field '{fname}'") from None
-            if type(value) is np.ndarray and value.dtype == dtype and value.shape == shape:
-                out.append(value)  # the fast path: an array of the declared dtype and shape
-                continue
-            if isinstance(value, (np.ndarray, np.generic)):
-                if value.dtype != dtype:
-                    raise BlockWriteError(
-                        f"block '{name}', field '{fname}': dtype {value.dtype}, expected {dtype}"
-                    )
-                arr = np.asarray(value)
-            else:
-                arr = _from_python(value, self.spec.fields[fname], name)
-            if arr.shape != shape:
-                raise BlockWriteError(f"block '{name}', field '{fname}': shape {arr.shape}, expected {shape}")
-            out.append(arr)
-        if len(data) != len(out):
-            extra = next(k for k in data if k not in self.spec.fields)
-            raise BlockWriteError(f"block '{name}': unknown field '{extra}'")
-        return out
-
     def write(
         self,
         data: dict[str, Any] | None,
@@ -291,7 +267,7 @@ class Block:
         ``capture_ns`` defaults to now (CLOCK_MONOTONIC); pass the upstream one to carry it through
         the pipeline. ``valid=False`` with ``data=None`` publishes "no meaningful data" (zeroed).
         """
-        arrays = self._check(data, valid)
+        arrays = checked_fields(self.spec, self._wlayout, data, valid)
         if not self._claimed:
             self._claim_writer()
         hdr = self._hdr
@@ -317,22 +293,22 @@ class Block:
         meta[_M_SEQ] = seq + 2  # even: complete
         hdr[_H_LATEST] = i
         hdr[_H_COUNT] = number
+        if _FUTEX:
+            futex.wake(self._futex_addr)  # ~1 us; the kernel returns at once when nobody sleeps
         return number
 
     def _claim_writer(self) -> None:
         pid = os.getpid()
         other = int(self._hdr[_H_PID])
-        if other not in (0, pid):
-            from .shm import pid_alive
-
-            if pid_alive(other):
-                raise WriterConflict(f"block '{self.spec.name}' is already written by live pid {other}")
+        if other not in (0, pid) and pid_alive(other):
+            raise WriterConflict(f"block '{self.spec.name}' is already written by live pid {other}")
         self._hdr[_H_PID] = pid
         self._claimed = True
 
     # ------------------------------------------------------------------ read
-    def read(self, max_age_s: float | None = None, out: Snapshot | None = None) -> Snapshot | None:
-        """Copy out the latest snapshot, or ``None`` if never written, stale, or torn every retry.
+    def read(self, max_age_s: float | None = None, out: Snapshot | None = None) -> ReadOutcome:
+        """Copy out the latest snapshot: a :class:`Snapshot`, or :class:`Empty` (never written),
+        :class:`Stale` (older than ``max_age_s``) or :class:`Torn` (every retry overlapped a write).
 
         ``max_age_s``: "fresh or nothing"; a snapshot whose ``capture_ns`` is older is refused.
         ``out``: a Snapshot from an earlier read of this block whose private buffer is reused (its
@@ -342,8 +318,8 @@ class Block:
         metas = self._metas
         slots = self._slots_u8
         size = self.spec.slot_size
-        if out is not None and out._buf is not None and out._buf.size == size:
-            buf = out._buf
+        if out is not None and out.buf is not None and out.buf.size == size:
+            buf = out.buf
         else:
             buf = np.empty(size, np.uint8)
         for attempt in range(self.max_retries + 1):
@@ -351,8 +327,7 @@ class Block:
             meta = metas[i]
             s1 = int(meta[_M_SEQ])
             if s1 == 0:
-                self.last_outcome = "empty"
-                return None
+                return EMPTY
             if not s1 & 1:
                 np.copyto(buf, slots[i])
                 if int(meta[_M_SEQ]) == s1:
@@ -363,57 +338,50 @@ class Block:
         else:
             self.failures += 1
             hdr[_H_FAILURES] += 1
-            self.last_outcome = "torn"
-            return None
+            return Torn(self.max_retries + 1)
         _, capture_ns, publish_ns, frame_id, valid, number = buf[:48].view(np.int64).tolist()
-        if max_age_s is not None and time.monotonic_ns() - capture_ns > max_age_s * 1e9:
-            self.last_outcome = "stale"
-            return None
+        if max_age_s is not None:
+            age_ns = time.monotonic_ns() - capture_ns
+            if age_ns > max_age_s * 1e9:
+                return Stale(age_ns * 1e-9, max_age_s, frame_id)
         rec = buf.view(self._slot_dtype)  # shape (1,): [0] gives an array field or a numpy scalar
         data = {name: rec[name][0] for name in self._names}
-        snap = Snapshot(number, capture_ns, publish_ns, frame_id, valid != 0, data)
-        snap._buf = buf
-        self.last_outcome = "ok"
-        return snap
+        return Snapshot(number, capture_ns, publish_ns, frame_id, valid != 0, data, buf)
 
-    def read_fresh(self) -> Snapshot | None:
+    def read_fresh(self) -> ReadOutcome:
         """:meth:`read` with the block's own ``max_age_ms`` from the layout."""
         return self.read(max_age_s=self.spec.max_age_ms * 1e-3)
 
-    def wait_newer(self, count: int, timeout_s: float, poll: str = "yield") -> bool:
-        """Wait until ``publish_count > count``. ``poll``: "spin", "yield" (sched_yield) or "sleep".
+    def wait_newer(self, count: int, timeout_s: float, poll: PollMode | str = PollMode.FUTEX) -> bool:
+        """Wait until ``publish_count > count``; ``False`` when ``timeout_s`` passed first.
 
-        See docs/runtime.md for what each costs: spinning burns a core, yielding burns it only when
-        nothing else wants it, sleeping adds the timer slack (~50-100 us) to the latency.
+        ``poll`` (a :class:`PollMode` or its value; anything else raises ``ValueError``): the
+        default sleeps in the kernel and is woken by the write, so an idle reader uses no CPU.
         """
+        mode = PollMode.parse(poll)
+        if mode is PollMode.FUTEX and not _FUTEX:
+            mode = PollMode.SLEEP
         hdr = self._hdr
         deadline = time.monotonic() + timeout_s
+        if mode is PollMode.FUTEX:
+            while True:
+                now_count = int(hdr[_H_COUNT])
+                if now_count > count:
+                    return True
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                futex.wait(self._futex_addr, now_count, left)
         n = 0
         while int(hdr[_H_COUNT]) <= count:
             n += 1
             if n & 63 == 0 and time.monotonic() > deadline:
                 return False
-            if poll == "yield":
+            if mode is PollMode.YIELD:
                 os.sched_yield()
-            elif poll == "sleep":
+            elif mode is PollMode.SLEEP:
                 time.sleep(50e-6)
         return True
 
 
-Snapshot._buf = None  # the private slot copy a Snapshot's arrays live in (set by Block.read)
-
-
-def _from_python(value: Any, f, block: str) -> np.ndarray:
-    """Python scalars / lists for convenience, refused when they do not fit the field's dtype."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError, OverflowError) as e:
-        raise BlockWriteError(f"block '{block}', field '{f.name}': cannot convert {value!r}") from e
-    kind, want = arr.dtype.kind, f.dtype.kind
-    ok = (want == "b" and kind == "b") or (want in "iu" and kind in "iub") or (want == "f" and kind in "iuf")
-    if not ok:
-        raise BlockWriteError(f"block '{block}', field '{f.name}': {arr.dtype} value, expected {f.dtype}")
-    converted = arr.astype(f.dtype)
-    if want in "iu" and not np.array_equal(converted, arr):
-        raise BlockWriteError(f"block '{block}', field '{f.name}': {value!r} does not fit {f.dtype}")
-    return converted
+_FUTEX = futex.AVAILABLE

@@ -3,6 +3,7 @@
 Bad input (malformed YAML, unknown role, bad parameter, unknown run) exits with code 2 and a
 message naming it, before anything is created in /dev/shm. ``python -m avsn.runtime.cli proc ...``
 is the entry point the supervisor starts its children with, the same code as ``avsn-proc``.
+Exit codes: :data:`EXIT_CODES` (shown by ``--help``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,22 @@ from .run_config import RunConfig, default_run_config_path, load_run_config
 from .shm import check_run_id, pid_alive
 
 USAGE_ERROR = 2
+EXIT_CODES = """exit codes:
+  0  done: the run stopped cleanly / the command did what it says
+  1  failed: a role failed during the run (even if restarted, whatever --duration), or a stop
+     timed out
+  2  bad input, found before anything was created: a malformed config or parameter, an unknown
+     run or role, no live run, or several live runs and no --run-id
+  3  avsn-proc only: the run's supervisor is gone (killed), the role stopped without being asked"""
+STATUS_HELP = """status table: STATE is the role's own state (or the supervisor's: backoff, failed); RATE_HZ
+its loop rate, with '<' when it runs below 90 % of its configured rate_hz (sources) or of its
+trigger's rate; STALE counts steps that found a required input stale, missing or invalid (the
+role then skipped the step or, like rl, stopped the robot). AGE_MS is the age of a block's latest
+data; '!' after it: that data is marked invalid (valid=0, "no meaningful data")."""
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults in every option's help, and epilogs kept as written."""
 
 
 def _fail(prog: str, message: str, code: int = USAGE_ERROR) -> int:
@@ -39,10 +56,16 @@ def _setup_logging(tag: str, level: int) -> None:
 
 # ---------------------------------------------------------------------- avsn-supervisor
 def _supervisor_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="avsn-supervisor", description="Run and inspect AVSN runs.")
+    p = argparse.ArgumentParser(
+        prog="avsn-supervisor",
+        description="Run and inspect AVSN runs.",
+        epilog=EXIT_CODES + "\n\n" + STATUS_HELP,
+        formatter_class=_Formatter,
+    )
     sub = p.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("start", help="start a run (default: the AVSN pipeline) and supervise it")
-    s.add_argument("--config", help=f"run config YAML (default: {default_run_config_path().name}, packaged)")
+    kw = dict(formatter_class=_Formatter, epilog=EXIT_CODES)
+    s = sub.add_parser("start", help="start a run (default: the AVSN pipeline) and supervise it", **kw)
+    s.add_argument("--config", help=f"run config YAML (None: {default_run_config_path().name}, packaged)")
     s.add_argument("--run-id", help="run id (default: date-time-pid)")
     s.add_argument("--duration", type=float, help="stop cleanly after this many seconds")
     s.add_argument("--except", dest="except_roles", action="append", default=[], metavar="ROLE",
@@ -52,12 +75,18 @@ def _supervisor_parser() -> argparse.ArgumentParser:
                    help="override a run-config key, e.g. --set lockstep_tick_limit=100")  # fmt: skip
     s.add_argument("--no-live", action="store_true", help="plain snapshots instead of the live table")
     s.add_argument("-v", "--verbose", action="store_true")
-    st = sub.add_parser("status", help="print the status table of a live run")
-    st.add_argument("--run-id")
-    sp = sub.add_parser("stop", help="stop a live run cleanly")
-    sp.add_argument("--run-id")
-    sp.add_argument("--timeout", type=float, default=30.0)
-    sub.add_parser("clean", help="remove the segments and run dirs of dead runs")
+    st = sub.add_parser("status", help="print the status table of a live run",
+                        formatter_class=_Formatter, epilog=EXIT_CODES + "\n\n" + STATUS_HELP)  # fmt: skip
+    st.add_argument("--run-id", help="the run (None: the one live run)")
+    sp = sub.add_parser("stop", help="stop a live run cleanly", **kw)
+    sp.add_argument("--run-id", help="the run (None: the one live run)")
+    sp.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for the supervisor")
+    sub.add_parser(
+        "clean",
+        help="remove what dead runs of ours left: segments, semaphores, dirs of runs that ended clean "
+        "(dirs of failed or killed runs keep their logs)",
+        **kw,
+    )
     return p
 
 
@@ -121,7 +150,7 @@ def _cmd_status(args) -> int:
 
     m, err = _pick_run(args.run_id)
     if m is None:
-        return _fail("avsn-supervisor", err, USAGE_ERROR if args.run_id else 1)
+        return _fail("avsn-supervisor", err)
     layout = layout_from_dict(m["layout"])
     view = StatusView(m["run_id"], layout, m["roles"])
     try:
@@ -137,7 +166,7 @@ def _cmd_status(args) -> int:
 def _cmd_stop(args) -> int:
     m, err = _pick_run(args.run_id)
     if m is None:
-        return _fail("avsn-supervisor", err, USAGE_ERROR if args.run_id else 1)
+        return _fail("avsn-supervisor", err)
     pid = int(m["supervisor_pid"])
     os.kill(pid, signal.SIGTERM)
     deadline = time.monotonic() + args.timeout
@@ -154,21 +183,25 @@ def _cmd_stop(args) -> int:
 
 
 def _cmd_clean(args) -> int:
-    from .shm import list_segments
-    from .supervisor import sweep_dead_runs
+    from . import semaphores
+    from .cleanup import clean_runs
 
-    removed = sweep_dead_runs()
-    root = mf.runs_root()
-    dirs = 0
-    if root.is_dir():
-        live = {m["run_id"] for m in mf.live_runs()}
-        for d in root.iterdir():
-            if d.is_dir() and d.name not in live and not list_segments(d.name):
-                mf.remove_run_dir(d.name)
-                dirs += 1
-    for name in removed:
-        print(f"removed /dev/shm/{name}")
-    print(f"clean: {len(removed)} segment(s) and {dirs} run dir(s) of dead runs removed")
+    report = clean_runs()
+    sems = semaphores.sweep()
+    for name in report.segments:
+        print(f"removed segment /dev/shm/{name}")
+    for name in sems:
+        print(f"removed semaphore /dev/shm/sem.{name.lstrip('/')}")
+    for d in report.removed_dirs:
+        print(f"removed run dir {d}")
+    for d in report.kept_failed:
+        print(f"kept run dir {d} (the run failed or was killed: its logs are there)")
+    if report.not_ours:
+        print(f"left {len(report.not_ours)} dir(s) under {mf.runs_root()} not made by a run of ours")
+    print(
+        f"clean: {len(report.segments)} segment(s), {len(sems)} semaphore(s) and "
+        f"{len(report.removed_dirs)} run dir(s) removed; {len(report.kept_failed)} failed run dir(s) kept"
+    )
     return 0
 
 
@@ -196,11 +229,16 @@ def _die_with_parent(parent_pid: int) -> None:
 
 
 def proc_main(argv: list[str] | None = None) -> int:
-    from .role import RoleContext, RoleLoop
+    from .role import EXIT_SUPERVISOR_GONE, RoleContext, RoleLoop
 
-    p = argparse.ArgumentParser(prog="avsn-proc", description="Run one role of a live run in the foreground.")
-    p.add_argument("role")
-    p.add_argument("--run", required=True, metavar="RUN_ID")
+    p = argparse.ArgumentParser(
+        prog="avsn-proc",
+        description="Run one role of a live run in the foreground.",
+        epilog=EXIT_CODES,
+        formatter_class=_Formatter,
+    )
+    p.add_argument("role", help="the role's name in the run")
+    p.add_argument("--run", required=True, metavar="RUN_ID", help="the live run")
     p.add_argument("--supervised", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("-v", "--verbose", action="store_true")
     args = p.parse_args(argv)
@@ -218,6 +256,13 @@ def proc_main(argv: list[str] | None = None) -> int:
         m = mf.read_manifest(args.run)
     except (ValueError, mf.ManifestError) as e:
         return done(_fail("avsn-proc", str(e)))
+    if not args.supervised and not pid_alive(int(m.get("supervisor_pid", 0))):
+        return done(
+            _fail(
+                "avsn-proc",
+                f"run '{args.run}' is not live (its supervisor {m.get('supervisor_pid')} is gone)",
+            )
+        )
     roles = {r["name"]: r for r in m["roles"]}
     if args.role not in roles:
         return done(
@@ -248,7 +293,12 @@ def proc_main(argv: list[str] | None = None) -> int:
     loop = RoleLoop(role, supervisor_pid=watch_pid, is_parent=args.supervised)
     log.info("role %s (%s) starting in run %s, pid %d", args.role, role_cfg.kind, args.run, os.getpid())
     code = loop.run()
-    log.info("role %s stopped (exit code %d)", args.role, code)
+    if code == EXIT_SUPERVISOR_GONE:
+        log.error(
+            "role %s stopped: the supervisor of run %s is gone (exit code %d)", args.role, args.run, code
+        )
+    else:
+        log.info("role %s stopped (exit code %d)", args.role, code)
     return done(code)
 
 

@@ -1,24 +1,24 @@
-"""The process role: a class with setup / step / teardown, and the one loop that runs it.
+"""The process role: a class with setup / step / teardown, and the loop that runs it.
 
-ARCHITECTURE.md "Processes and the supervisor" and "Clocks". A role declares the blocks it reads
-(``inputs``, with the ``required`` ones), the blocks it writes (``outputs``) and how it is driven:
+docs/runtime.md "Processes and the supervisor" and "Clocks". A role declares its
+:class:`~avsn.runtime.wiring.Wiring` (the blocks it reads, the ``required`` ones, the blocks it
+writes, what drives it) and is stepped in one of four modes (:meth:`RoleLoop._mode`):
 
-* rate-driven (``trigger is None``): a source, stepped at ``rate_hz`` on an absolute schedule;
-* triggered (``trigger = "<input block>"``): stepped once per new item of that input, and, in
-  realtime, also when none came for the trigger's ``max_age_ms`` (the step then finds the input
-  stale and ``on_unusable_inputs`` runs: this is how rl stops the robot when perception stalls).
+* realtime source (no trigger): stepped at ``rate_hz`` on an absolute schedule;
+* realtime triggered (``trigger = "<input block>"``): stepped once per new item of that input,
+  and also when none came for the trigger's ``max_age_ms`` (the step then finds the input stale
+  and ``on_unusable_inputs`` runs: this is how rl stops the robot when perception stalls);
+* lockstep clock owner (a source with an ``answer`` block): frame k+1 is emitted only after
+  ``answer`` carries frame_id k, so the whole pipeline advances one frame at a time, as fast as it
+  computes (no wall-clock freshness);
+* lockstep triggered: waits for the trigger's next frame, then for every other input (except the
+  ``latest`` ones, read as they are) to carry the same ``frame_id``.
 
-Clocks. ``realtime``: every role at its own pace, latest-value semantics, inputs checked against
-their ``max_age_ms``. ``lockstep``: a triggered role waits for the trigger's next frame and then
-for every other input to carry the same ``frame_id``; the clock owner (``clock_owner = True``, a
-source with an ``answer`` block) emits frame k+1 only after ``answer`` carries frame_id k, so the
-whole pipeline advances one frame at a time, as fast as it can compute (no wall-clock freshness).
-Inputs in ``latest_inputs`` (feedback from downstream, e.g. fusion reading ``r1_action``) are
-read as the latest value and never waited for.
-
-The loop writes the role's status block (state, pid, heartbeat, counters, loop rate, step time
-p50/p99) at least every ``heartbeat_s``, stops when the control block asks (run-wide or this
-role's bit), on SIGTERM/SIGINT, or when its supervisor is gone.
+Every wait sleeps in the kernel on the awaited block's publish counter (a futex) and is woken by
+its write, in slices of :data:`WAIT_SLICE_S` to beat and to watch for stop. The loop writes the
+role's status block (state, pid, heartbeat, counters, loop rate, step time p50/p99) at least every
+``heartbeat_s``, stops when the control block asks (run-wide or this role's bit), on
+SIGTERM/SIGINT, or when its supervisor is gone.
 """
 
 from __future__ import annotations
@@ -33,14 +33,16 @@ from typing import Any
 
 import numpy as np
 
-from .block import Block, Snapshot
+from .block import Block
 from .layout import Layout
 from .run_config import RoleConfig
 from .shm import pid_alive
+from .snapshot import ReadOutcome
+from .states import RoleState
+from .wiring import Wiring
 
-# status block "state"
-INIT, SETUP, RUNNING, WAITING, STOPPING, STOPPED, FAILED = range(7)
-STATE_NAMES = ["init", "setup", "running", "waiting", "stopping", "stopped", "failed"]
+EXIT_SUPERVISOR_GONE = 3  # the process exit code of a role whose supervisor died under it
+WAIT_SLICE_S = 0.02  # a waiting role wakes this often to beat and to look at the control block
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,14 +67,17 @@ class StopRequested(Exception):
 
 
 class Role:
-    """Base class of every process role. Subclasses set the block names in ``__init__``.
+    """Base class of every process role. Subclasses set ``self.wiring`` in ``__init__``.
 
     Override ``setup()`` (load models, open files: anything slow belongs here, not in the module
     import), ``step(inputs)`` and ``teardown()``. ``inputs`` maps each input block name to a
-    :class:`Snapshot` or ``None`` (stale, never written, or torn); a step runs only when every
-    ``required`` input is present and valid, otherwise ``on_unusable_inputs`` runs (default: skip
-    and count). Write outputs with :meth:`write`. Sources use ``self.frame_id`` (the loop's frame
-    counter) as the frame_id of what they emit.
+    :data:`~avsn.runtime.snapshot.ReadOutcome`: a :class:`Snapshot`, or a falsy ``Empty`` /
+    ``Stale`` / ``Torn``. A step runs only when every ``required`` input is a valid snapshot,
+    otherwise ``on_unusable_inputs`` runs (default: skip and count). Write outputs with
+    :meth:`write`. Sources use ``self.frame_id`` (the loop's frame counter) for what they emit.
+
+    ``validate_params`` is called by the supervisor before anything of the run exists: refuse bad
+    parameters there (unknown names, missing files) with :class:`RoleParamsError`.
     """
 
     Params: type = NoParams
@@ -81,30 +86,26 @@ class Role:
         self.ctx = ctx
         self.params = params
         self.log = ctx.log
-        self.inputs: list[str] = []
-        self.required: set[str] = set()
-        self.outputs: list[str] = []
-        self.trigger: str | None = None
-        # inputs fed back from downstream (fusion reading r1_action for the next window): read as
-        # the latest value, never waited for in lockstep (waiting would deadlock the loop)
-        self.latest_inputs: set[str] = set()
-        self.clock_owner = False
-        self.answer: str | None = None  # lockstep: the block whose frame_id answers our frame
+        self.wiring = Wiring()
         self.frame_id = 0
         self.readers: dict[str, Block] = {}
         self.writers: dict[str, Block] = {}
+
+    @classmethod
+    def validate_params(cls, params: Any) -> None:
+        """Raise :class:`RoleParamsError` for parameters that cannot work (cheap: no model loads)."""
 
     # -- to override
     def setup(self) -> None:
         pass
 
-    def step(self, inputs: dict[str, Snapshot | None]) -> None:
+    def step(self, inputs: dict[str, ReadOutcome]) -> None:
         raise NotImplementedError
 
     def teardown(self) -> None:
         pass
 
-    def on_unusable_inputs(self, inputs: dict[str, Snapshot | None], missing: list[str]) -> None:
+    def on_unusable_inputs(self, inputs: dict[str, ReadOutcome], unusable: list[str]) -> None:
         """Called instead of step when a required input is stale/missing/invalid (rl: stop the robot)."""
 
     # -- helpers
@@ -124,30 +125,28 @@ class RoleLoop:
         self.period_s = 1.0 / cfg.rate_hz
         self.heartbeat_s = cfg.heartbeat_s
         self._signal_stop = False
+        self.supervisor_gone = False
         self._durations = np.zeros(256, np.float64)
         self._n = 0
         self._steps_at_beat = 0
         self._last_beat = 0.0
         self._last_control = 0.0
         self.counters = dict(steps=0, stale_inputs=0, errors=0, last_frame_id=-1)
-        self.state = INIT
+        self.state = RoleState.INIT
         self.status: Block | None = None
         self.control: Block | None = None
 
     # ---------------------------------------------------------------- plumbing
     def _attach(self) -> None:
         layout, run_id, name = self.ctx.layout, self.ctx.run_id, self.ctx.config.name
+        wiring = self.role.wiring
+        wiring.check(name, layout)  # WiringError before any block is touched
         self.status = Block.attach(layout.blocks[f"status_{name}"], run_id)
         self.control = Block.attach(layout.blocks["control"], run_id)
         role = self.role
-        for b in role.outputs:
-            spec = layout.blocks[b]
-            if spec.writer != name:
-                raise RuntimeError(
-                    f"role '{name}' outputs block '{b}', but the layout says its writer is '{spec.writer}'"
-                )
-            role.writers[b] = Block.attach(spec, run_id)
-        for b in [*role.inputs, *([role.answer] if role.answer else [])]:
+        for b in wiring.outputs:
+            role.writers[b] = Block.attach(layout.blocks[b], run_id)
+        for b in [*wiring.inputs, *([wiring.answer] if wiring.answer else [])]:
             if b not in role.readers:
                 role.readers[b] = role.writers.get(b) or Block.attach(layout.blocks[b], run_id)
 
@@ -175,15 +174,16 @@ class RoleLoop:
         ):
             self.ctx.log.warning("supervisor %d is gone; stopping", self.supervisor_pid)
             self._signal_stop = True
+            self.supervisor_gone = True
             return True
         snap = self.control.read()
-        if snap is None:
+        if not snap:
             return False
         return bool(int(snap.data["stop_request"]) or int(snap.data["stop_mask"]) >> self.ctx.index & 1)
 
     def _tick_limit(self) -> int:
         snap = self.control.read()
-        return -1 if snap is None else int(snap.data["lockstep_tick_limit"])
+        return int(snap.data["lockstep_tick_limit"]) if snap else -1
 
     def beat(self, force: bool = False) -> None:
         now = time.monotonic()
@@ -194,10 +194,7 @@ class RoleLoop:
         rate = (steps - self._steps_at_beat) / dt if dt > 0 else 0.0
         self._steps_at_beat, self._last_beat = steps, now
         k = min(self._n, self._durations.size)
-        if k:
-            p50, p99 = np.percentile(self._durations[:k], [50, 99]) * 1e3
-        else:
-            p50 = p99 = 0.0
+        p50, p99 = np.percentile(self._durations[:k], [50, 99]) * 1e3 if k else (0.0, 0.0)
         readers = self.role.readers.values()
         self.status.write(
             {
@@ -216,11 +213,12 @@ class RoleLoop:
             }
         )
 
-    def _set_state(self, state: int) -> None:
+    def _set_state(self, state: RoleState) -> None:
         self.state = state
         self.beat(force=True)
 
-    def _wait(self, until_s: float) -> None:
+    # ---------------------------------------------------------------- waits
+    def _sleep_until(self, until_s: float) -> None:
         """Sleep until a monotonic time, in slices, beating and watching for stop."""
         while True:
             if self.stop_requested():
@@ -229,59 +227,70 @@ class RoleLoop:
             if left <= 0:
                 return
             self.beat()
-            time.sleep(min(left, 0.02))
+            time.sleep(min(left, WAIT_SLICE_S))
 
-    def _poll(self, done, poll_s: float = 200e-6, timeout_s: float | None = None):
-        """Wait until ``done()`` returns something truthy (returned) or ``timeout_s`` passes (None);
-        beat and watch for stop meanwhile."""
-        prev_state = self.state
-        waited = False
+    def _await_count(self, block: Block, count: int, timeout_s: float | None = None) -> bool:
+        """Wait until ``block`` has more than ``count`` writes; ``False`` after ``timeout_s``."""
+        return self._await(block, lambda: block.publish_count > count, timeout_s)
+
+    def _await_frame(self, block: Block, frame_id: int) -> None:
+        """Wait until ``block``'s latest write carries ``frame_id`` or a later one."""
+        self._await(block, lambda: block.publish_count > 0 and block.latest_meta().frame_id >= frame_id)
+
+    def _await(self, block: Block, ready, timeout_s: float | None = None) -> bool:
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while True:
-            result = done()
-            if result:
-                if waited:
-                    self.state = prev_state
-                return result
-            if self.stop_requested():
-                raise StopRequested
-            if deadline is not None and time.monotonic() > deadline:
-                self.state = prev_state
-                return None
-            if not waited:
-                waited, self.state = True, WAITING
-            self.beat()
-            time.sleep(poll_s)
+        prev, waited = self.state, False
+        try:
+            while True:
+                count = block.publish_count  # before ready(): a write in between ends the wait
+                if ready():
+                    return True
+                if self.stop_requested():
+                    raise StopRequested
+                left = WAIT_SLICE_S if deadline is None else min(WAIT_SLICE_S, deadline - time.monotonic())
+                if left <= 0:
+                    return False
+                if not waited:
+                    waited, self.state = True, RoleState.WAITING
+                self.beat()
+                block.wait_newer(count, left)
+        finally:
+            self.state = prev
 
-    # ---------------------------------------------------------------- inputs
-    def _read_inputs(self, lockstep_frame: int | None) -> dict[str, Snapshot | None]:
+    # ---------------------------------------------------------------- inputs and steps
+    def _read_latest(self) -> dict[str, ReadOutcome]:
+        """Realtime inputs: fresh (within their max_age) or a Stale outcome; feedback as it is."""
+        w = self.role.wiring
+        readers = self.role.readers
+        return {n: readers[n].read() if n in w.latest else readers[n].read_fresh() for n in w.inputs}
+
+    def _read_frame(self, frame_id: int) -> dict[str, ReadOutcome]:
+        """Lockstep inputs: each (except ``latest`` ones) once it carries ``frame_id``."""
+        w = self.role.wiring
         out = {}
-        for name, reader in self.role.readers.items():
-            if name not in self.role.inputs:
-                continue
-            if name in self.role.latest_inputs:
-                out[name] = reader.read() if lockstep_frame is not None else reader.read_fresh()
-            elif lockstep_frame is None:
-                out[name] = reader.read_fresh()
-            else:
-                out[name] = self._poll(lambda r=reader: _snapshot_of_frame(r, lockstep_frame))
+        for name in w.inputs:
+            reader = self.role.readers[name]
+            if name not in w.latest:
+                self._await_frame(reader, frame_id)
+            out[name] = reader.read()
         return out
 
-    def _usable(self, inputs: dict[str, Snapshot | None]) -> list[str]:
-        return [n for n in self.role.required if inputs.get(n) is None or not inputs[n].valid]
+    def _unusable(self, inputs: dict[str, ReadOutcome]) -> list[str]:
+        """The required inputs without a valid snapshot."""
+        return [n for n in self.role.wiring.required if not (inputs[n].ok and inputs[n].valid)]
 
-    def _run_step(self, inputs: dict[str, Snapshot | None]) -> None:
+    def _run_step(self, inputs: dict[str, ReadOutcome]) -> None:
         t0 = time.perf_counter()
-        missing = self._usable(inputs)
-        if missing:
+        unusable = self._unusable(inputs)
+        if unusable:
             self.counters["stale_inputs"] += 1
-            self.role.on_unusable_inputs(inputs, missing)
+            self.role.on_unusable_inputs(inputs, unusable)
         else:
             self.role.step(inputs)
         self._durations[self._n % self._durations.size] = time.perf_counter() - t0
         self._n += 1
         self.counters["steps"] += 1
-        frames = [s.frame_id for s in inputs.values() if s is not None]
+        frames = [s.frame_id for s in inputs.values() if s.ok]
         self.counters["last_frame_id"] = max(frames) if frames else self.role.frame_id
         self.beat()
 
@@ -292,98 +301,86 @@ class RoleLoop:
         code = 0
         try:
             self._attach()
-            self._set_state(SETUP)
+            self._set_state(RoleState.SETUP)
             self.role.setup()
             self._resume_frame_counter()
-            self._set_state(RUNNING)
+            self._set_state(RoleState.RUNNING)
             with contextlib.suppress(StopRequested):
-                self._loop()
-            self._set_state(STOPPING)
+                loop = self._mode()
+                while not self.stop_requested():
+                    loop()
+            self._set_state(RoleState.STOPPING)
         except Exception:
             self.ctx.log.exception("role '%s' failed", self.ctx.config.name)
             self.counters["errors"] += 1
             code = 1
             if self.status is not None:
-                self._set_state(FAILED)
+                self._set_state(RoleState.FAILED)
         finally:
             try:
-                if self.state != INIT:
+                if self.state != RoleState.INIT:
                     self.role.teardown()
             except Exception:
                 self.ctx.log.exception("teardown of '%s' failed", self.ctx.config.name)
                 code = code or 1
             if code == 0 and self.status is not None:
-                self._set_state(STOPPED)
+                self._set_state(RoleState.STOPPED)
             self._close()
             for s, h in old.items():
                 signal.signal(s, h)
+        if code == 0 and self.supervisor_gone:
+            code = EXIT_SUPERVISOR_GONE  # not stopped on request: the run died under us
         return code
 
     def _resume_frame_counter(self) -> None:
         # a restarted source continues after the last frame it published, so that triggered
         # roles (which wait for a newer frame_id) and the lockstep answer keep working
-        role = self.role
-        if role.trigger is None and role.outputs:
-            out = role.writers[role.outputs[0]]
+        w = self.role.wiring
+        if w.trigger is None and w.outputs:
+            out = self.role.writers[w.outputs[0]]
             if out.publish_count:
-                role.frame_id = out.latest_meta()[2] + 1
+                self.role.frame_id = out.latest_meta().frame_id + 1
 
-    def _loop(self) -> None:
-        role = self.role
-        lockstep = self.ctx.clock == "lockstep"
-        next_t = time.monotonic()
-        last_trigger_frame = -1
-        last_count = 0
-        trigger_age_s = self.ctx.layout.blocks[role.trigger].max_age_ms * 1e-3 if role.trigger else None
-        while not self.stop_requested():
-            if role.trigger is None:
-                if lockstep and role.clock_owner:
-                    limit = self._tick_limit()
-                    if 0 <= limit <= role.frame_id:
-                        self._poll(lambda: False, poll_s=0.01)  # done: idle until stopped
-                    self._run_step(self._read_inputs(None) if not role.inputs else self._read_inputs_any())
-                    answer = role.readers[role.answer]
-                    k = role.frame_id
-                    self._poll(
-                        lambda a=answer, k=k: a.publish_count and a.latest_meta()[2] >= k, poll_s=50e-6
-                    )
-                    role.frame_id += 1
-                else:
-                    self._wait(next_t)
-                    self._run_step(self._read_inputs(None))
-                    role.frame_id += 1
-                    next_t += self.period_s
-                    now = time.monotonic()
-                    if next_t < now - self.period_s:  # fell behind: skip, do not burst
-                        next_t = now
-            else:
-                trig = role.readers[role.trigger]
-                if lockstep:
+    def _mode(self):
+        """The one-iteration method of this role's mode."""
+        w, lockstep = self.role.wiring, self.ctx.clock == "lockstep"
+        if w.trigger is None:
+            self._next_t = time.monotonic()
+            return self._clock_owner_step if lockstep and w.clock_owner else self._source_step
+        self._last_trigger_frame = -1
+        self._last_trigger_count = 0
+        self._trigger_age_s = self.ctx.layout.blocks[w.trigger].max_age_ms * 1e-3
+        return self._lockstep_step if lockstep else self._triggered_step
 
-                    def newer(t=trig, last=last_trigger_frame):
-                        if not t.publish_count:
-                            return None
-                        f = t.latest_meta()[2]
-                        return f + 1 if f > last else None  # +1: frame 0 must be truthy
+    def _source_step(self) -> None:
+        self._sleep_until(self._next_t)
+        self._run_step(self._read_latest())
+        self.role.frame_id += 1
+        self._next_t += self.period_s
+        now = time.monotonic()
+        if self._next_t < now - self.period_s:  # fell behind: skip, do not burst
+            self._next_t = now
 
-                    frame = self._poll(newer) - 1
-                    inputs = self._read_inputs(frame)
-                    last_trigger_frame = frame
-                else:
-                    # no new item within the trigger's max_age: step anyway, with the stale input
-                    # missing, so that on_unusable_inputs runs (rl commands zero velocity)
-                    self._poll(lambda t=trig, c=last_count: t.publish_count > c, timeout_s=trigger_age_s)
-                    last_count = trig.publish_count
-                    inputs = self._read_inputs(None)
-                self._run_step(inputs)
+    def _clock_owner_step(self) -> None:
+        limit = self._tick_limit()
+        if 0 <= limit <= self.role.frame_id:
+            self._sleep_until(float("inf"))  # done: idle until stopped
+        readers = self.role.readers
+        self._run_step({n: readers[n].read() for n in self.role.wiring.inputs})  # latest values
+        self._await_frame(readers[self.role.wiring.answer], self.role.frame_id)
+        self.role.frame_id += 1
 
-    def _read_inputs_any(self) -> dict[str, Snapshot | None]:
-        # the clock owner's own inputs (e.g. the sim reading r1_action) are latest-value
-        return {n: self.role.readers[n].read() for n in self.role.inputs}
+    def _triggered_step(self) -> None:
+        # no new item within the trigger's max_age: step anyway, with the stale input unusable,
+        # so that on_unusable_inputs runs (rl commands zero velocity)
+        trig = self.role.readers[self.role.wiring.trigger]
+        self._await_count(trig, self._last_trigger_count, timeout_s=self._trigger_age_s)
+        self._last_trigger_count = trig.publish_count
+        self._run_step(self._read_latest())
 
-
-def _snapshot_of_frame(reader: Block, frame_id: int) -> Snapshot | None:
-    """The reader's latest snapshot if it carries ``frame_id`` (or a later one), else None."""
-    if not reader.publish_count or reader.latest_meta()[2] < frame_id:
-        return None
-    return reader.read()
+    def _lockstep_step(self) -> None:
+        trig = self.role.readers[self.role.wiring.trigger]
+        self._await_frame(trig, self._last_trigger_frame + 1)
+        frame = trig.latest_meta().frame_id
+        self._last_trigger_frame = frame
+        self._run_step(self._read_frame(frame))

@@ -11,25 +11,30 @@ roles:
   - name: sim
     kind: sim
     rate_hz: 10
+    expected_hz: 10      # the status table flags a role writing below 90 % of this
     heartbeat_s: 0.5     # a fisheye frame takes ~50-70 ms on 2 cores
     startup_timeout_s: 60
     params: {world: inspection, seed: 0}
   - name: frame_acquisition
     kind: frame_acquisition
+    expected_hz: 10
     heartbeat_s: 0.5
     params: {source: sim}
   - name: attention_inference
     kind: attention_inference
+    expected_hz: 5       # a heatmap every model_period_s
     heartbeat_s: 0.5
     startup_timeout_s: 60
     params: {detector: auto, model_period_s: 0.2, seed: 0}
   - name: fusion
     kind: fusion
+    expected_hz: 10
     heartbeat_s: 0.5
     startup_timeout_s: 60
     params: {detector: auto, depth: auto, seed: 0}
   - name: rl
     kind: rl
+    expected_hz: 10
     heartbeat_s: 0.5
     startup_timeout_s: 60
     params: {policy: goal_seek_scan}

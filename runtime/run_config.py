@@ -37,8 +37,13 @@ class RoleConfig:
     startup_timeout_s: float = 30.0  # setup() may take this long before heartbeats are expected
     stop_timeout_s: float = 3.0  # after a stop request, then SIGTERM, then SIGKILL
     params: dict[str, Any] = dataclasses.field(default_factory=dict)
+    # the rate its first output block should be written at (the status table marks a role below
+    # 90 % of it with '<'); None: not checked
+    expected_hz: float | None = None
 
     def __post_init__(self):
+        if self.expected_hz is not None and self.expected_hz <= 0:
+            raise ValueError(f"role '{self.name}': expected_hz must be > 0, got {self.expected_hz}")
         if self.rate_hz <= 0:
             raise ValueError(f"role '{self.name}': rate_hz must be > 0, got {self.rate_hz}")
         if self.heartbeat_s <= 0:

@@ -21,98 +21,34 @@ leaves are swept by the next start (or ``avsn-supervisor clean``).
 
 from __future__ import annotations
 
-import collections
 import contextlib
-import dataclasses
 import logging
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from avsn.config import ConfigError, from_dict, to_dict
+from avsn.config import to_dict
 
 from . import manifest as mf
+from . import semaphores
 from .block import Block
-from .layout import MAX_ROLES, LayoutError, load_layout
-from .registry import RoleKindError, resolve_role_class
+from .child import Child, tail_of
+from .cleanup import sweep_dead_runs, write_run_record
+from .layout import MAX_ROLES
 from .run_config import RunConfig
-from .shm import list_segments, pid_alive, run_ids_in_shm, unlink_segment
+from .run_summary import frame_summary
+from .shm import list_segments, pid_alive
+from .states import ChildState, RoleState, RunState
 from .status_view import StatusView
+from .validate import UsageError, validate_run
 
 log = logging.getLogger("avsn.supervisor")
-PENDING, RUNNING, BACKOFF, EXTERNAL, STOPPED, FAILED = range(6)
+PENDING, RUNNING, BACKOFF, EXTERNAL, STOPPED, FAILED = ChildState
 POLL_S = 0.01
-
-
-class UsageError(ValueError):
-    """Bad input on the command line or in a config: exit code 2, nothing created."""
-
-
-@dataclasses.dataclass
-class Child:
-    name: str
-    index: int
-    config: object
-    external: bool
-    log_path: Path
-    proc: subprocess.Popen | None = None
-    state: int = PENDING
-    started_at: float = 0.0
-    restart_at: float = 0.0
-    restarts: int = 0
-    consecutive: int = 0
-    failures: collections.deque = dataclasses.field(default_factory=collections.deque)
-    last_reason: str = ""
-
-
-def segments_in_use(names: list[str]) -> set[str]:
-    """Which of these /dev/shm names some live process has mapped (scans /proc/*/maps)."""
-    wanted = {f"/dev/shm/{n}" for n in names}
-    used = set()
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit():
-            continue
-        try:
-            with open(f"/proc/{pid}/maps") as f:
-                for line in f:
-                    path = line.rstrip("\n").split(maxsplit=5)[-1] if line.count(" ") >= 5 else ""
-                    path = path.removesuffix(" (deleted)")
-                    if path in wanted:
-                        used.add(path[len("/dev/shm/") :])
-        except OSError:
-            continue
-    return used
-
-
-def sweep_dead_runs() -> list[str]:
-    """Unlink the segments of every run whose supervisor is dead; returns what was removed.
-
-    A run with a manifest is dead when its supervisor pid is. Segments without a manifest (left by
-    a test or a benchmark that was killed) are removed only if no live process maps them.
-    """
-    removed = []
-    for run_id in run_ids_in_shm():
-        names = list_segments(run_id)
-        try:
-            m = mf.read_manifest(run_id)
-            dead = not pid_alive(int(m.get("supervisor_pid", 0)))
-            candidates = names if dead else []
-        except (mf.ManifestError, ValueError):
-            dead = True
-            in_use = segments_in_use(names)
-            candidates = [n for n in names if n not in in_use]
-        for name in candidates:
-            if unlink_segment(name):
-                removed.append(name)
-        if dead:
-            with contextlib.suppress(ValueError):
-                mf.remove_manifest(run_id)
-    return removed
 
 
 def new_run_id() -> str:
@@ -144,63 +80,25 @@ class Supervisor:
         self._failure: str | None = None
         self._last_control_write = 0.0
         self._manifest_written = False
+        self.frames_line = ""
 
     # ------------------------------------------------------------------ prepare
     def prepare(self) -> None:
         """Validate everything; raise UsageError naming the bad input. Creates nothing."""
-        try:
-            mf.run_dir(self.run_id)
-        except ValueError as e:
-            raise UsageError(str(e)) from e
-        names = [r.name for r in self.config.roles]
-        for name in self.except_roles:
-            if name not in names:
-                raise UsageError(f"--except {name}: no such role in the run (roles: {', '.join(names)})")
-        if len(names) > MAX_ROLES:
-            raise UsageError(f"at most {MAX_ROLES} roles per run, got {len(names)}")
-        try:
-            base = load_layout(self.config.layout)
-            # blocks whose writer is not part of this run are not created (a benchmark-graph run
-            # has no camera_raw); every block a role of the run writes, and control, are
-            self.layout = base.extended(self.config.blocks, roles=names).restricted({*names, "supervisor"})
-        except LayoutError as e:
-            raise UsageError(str(e)) from e
-        self.role_params = {}
-        for r in self.config.roles:
-            try:
-                cls = resolve_role_class(r.kind)
-            except RoleKindError as e:
-                raise UsageError(f"role '{r.name}': {e}") from e
-            try:
-                self.role_params[r.name] = from_dict(cls.Params, r.params, source=f"roles.{r.name}.params")
-            except ConfigError as e:
-                raise UsageError(str(e)) from e
-            except TypeError as e:
-                raise UsageError(f"role '{r.name}': bad params: {e}") from e
-            for key in ("input", "output", "answer", "feedback"):
-                block = getattr(self.role_params[r.name], key, None)
-                if isinstance(block, str) and block not in self.layout.blocks:
-                    raise UsageError(f"role '{r.name}': params.{key} names unknown block '{block}'")
-        if mf.manifest_path(self.run_id).exists():
-            try:
-                m = mf.read_manifest(self.run_id)
-                if pid_alive(int(m.get("supervisor_pid", 0))):
-                    raise UsageError(
-                        f"run id '{self.run_id}' is in use by live supervisor {m['supervisor_pid']}"
-                    )
-            except mf.ManifestError:
-                pass
+        self.layout, self.role_params = validate_run(self.config, self.run_id, self.except_roles)
 
     # ------------------------------------------------------------------ start
     def start(self) -> None:
-        swept = sweep_dead_runs()
+        swept = sweep_dead_runs() + semaphores.sweep()
         if swept:
-            self._event(f"swept {len(swept)} segment(s) of dead runs")
+            self._event(f"swept {len(swept)} segment(s) and semaphore(s) of dead runs")
         leftovers = list_segments(self.run_id)
         if leftovers:
             raise UsageError(f"segments of run '{self.run_id}' exist and are in use: {leftovers[0]} ...")
         rdir = mf.run_dir(self.run_id)
         rdir.mkdir(parents=True, exist_ok=True)
+        write_run_record(rdir, os.getpid())  # clean removes this dir only once the run ended clean
+        self._rdir = rdir
         for i, r in enumerate(self.config.roles):
             self.children.append(Child(r.name, i, r, r.name in self.except_roles, rdir / f"{r.name}.log"))
         manifest = {
@@ -219,6 +117,7 @@ class Supervisor:
                     "external": c.external,
                     "log": str(c.log_path),
                     "policy": c.config.params.get("policy"),  # the status table names who drives
+                    "expected_hz": c.config.expected_hz,
                 }
                 for c in self.children
             ],
@@ -234,14 +133,14 @@ class Supervisor:
             self._unlink_all()
             mf.remove_manifest(self.run_id)
             raise
-        self._write_control(run_state=0, force=True)
+        self._write_control(run_state=RunState.STARTING, force=True)
         for c in self.children:
             if c.external:
                 c.state = EXTERNAL
                 self._event(f"{c.name}: external (start it with: avsn-proc {c.name} --run {self.run_id})")
             else:
                 self._spawn(c)
-        self._write_control(run_state=1, force=True)
+        self._write_control(run_state=RunState.RUNNING, force=True)
 
     def _spawn(self, c: Child) -> None:
         cmd = [sys.executable, "-m", "avsn.runtime.cli", "proc", c.name, "--run", self.run_id, "--supervised"]
@@ -316,11 +215,16 @@ class Supervisor:
                 self.run_id,
                 self.layout,
                 [
-                    {"name": c.name, "index": c.index, "policy": c.config.params.get("policy")}
+                    {
+                        "name": c.name,
+                        "index": c.index,
+                        "policy": c.config.params.get("policy"),
+                        "expected_hz": c.config.expected_hz,
+                    }
                     for c in self.children
                 ],
             )
-            t0 = time.monotonic()
+            t0 = self._t0 = time.monotonic()
             next_show = t0 + (0.5 if self.live else 2.0)
             while self._stop_reason is None:
                 now = time.monotonic()
@@ -351,11 +255,29 @@ class Supervisor:
         if usage_error:
             print(f"avsn-supervisor: error: {usage_error}", file=sys.stderr)
             return 2
+        if self.frames_line:
+            print(f"avsn-supervisor: {self.frames_line}", file=self.out)
+        failed = [c for c in self.children if c.restarts or c.failures or c.state == FAILED]
+        if not self._failure and failed:
+            # restarted roles: the run went on, but it did not run as configured
+            self._failure = "; ".join(
+                f"role '{c.name}' failed {len(c.failures) or c.restarts} time(s) (last: {c.last_reason}); "
+                f"log: {c.log_path}"
+                for c in failed
+            )
+        self._record_outcome("failed" if self._failure else "clean")
         if self._failure:
-            print(f"avsn-supervisor: run {self.run_id} stopped: {self._failure}", file=sys.stderr)
+            print(f"avsn-supervisor: run {self.run_id} stopped ({self._stop_reason or 'failure'}), "
+                  f"but: {self._failure}", file=sys.stderr)  # fmt: skip
             return 1
         print(f"avsn-supervisor: run {self.run_id} stopped cleanly ({self._stop_reason})", file=self.out)
         return 0
+
+    def _record_outcome(self, outcome: str) -> None:
+        rdir = getattr(self, "_rdir", None)
+        if rdir is not None:
+            with contextlib.suppress(OSError):
+                write_run_record(rdir, os.getpid(), outcome)
 
     def _show(self, view: StatusView, uptime_s: float) -> None:
         header = f"run {self.run_id}  clock {self.config.clock}  uptime {uptime_s:6.1f} s  (Ctrl-C stops)"
@@ -390,8 +312,8 @@ class Supervisor:
     def _hung(self, c: Child, now: float) -> str | None:
         snap = self.blocks[f"status_{c.name}"].read()
         cfg = c.config
-        beat_ok = snap is not None and int(snap.data["pid"]) == c.proc.pid
-        if not beat_ok or int(snap.data["state"]) <= 1:  # not beating yet / in setup
+        beat_ok = snap.ok and int(snap.data["pid"]) == c.proc.pid
+        if not beat_ok or not RoleState(int(snap.data["state"])).beating:  # in setup
             if now - c.started_at > cfg.startup_timeout_s:
                 return f"hung: no heartbeat {cfg.startup_timeout_s:g} s after start"
             return None
@@ -414,7 +336,7 @@ class Supervisor:
                 f"(restart budget {policy.max_restarts}); last failure: {how}; log: {c.log_path}"
             )
             self._event(self._failure)
-            tail = _tail(c.log_path)
+            tail = tail_of(c.log_path)
             if tail:
                 print(f"--- last lines of {c.log_path} ---\n{tail}", file=sys.stderr)
             return
@@ -428,13 +350,15 @@ class Supervisor:
     # ------------------------------------------------------------------ shutdown
     def shutdown(self) -> None:
         """Stop roles in reverse order, then unlink every segment and the manifest."""
+        if self.blocks and hasattr(self, "_t0"):
+            self.frames_line = frame_summary(self.blocks, self.children, time.monotonic() - self._t0)
         if "control" in self.blocks:
             self._stop_mask = 0
-            self._write_control(run_state=2, force=True)
+            self._write_control(run_state=RunState.STOPPING, force=True)
             for c in reversed(self.children):
                 self._stop_child(c)
             self._stop_all = 1  # external (avsn-proc) roles see this and stop too
-            self._write_control(run_state=3, force=True)
+            self._write_control(run_state=RunState.STOPPED, force=True)
             self._wait_external()
         else:
             for c in reversed(self.children):
@@ -471,8 +395,10 @@ class Supervisor:
             if not c.external:
                 continue
             snap = self.blocks[f"status_{c.name}"].read()
-            pid = int(snap.data["pid"]) if snap is not None else 0
-            while pid and pid_alive(pid) and int(snap.data["state"]) < 5 and time.monotonic() < deadline:
+            pid = int(snap.data["pid"]) if snap else 0
+            while pid and pid_alive(pid) and time.monotonic() < deadline:
+                if snap and RoleState(int(snap.data["state"])).finished:
+                    break
                 time.sleep(0.02)
                 snap = self.blocks[f"status_{c.name}"].read()
 
@@ -481,10 +407,3 @@ class Supervisor:
             b.close()
             b.unlink()
         self.blocks = {}
-
-
-def _tail(path: Path, n: int = 15) -> str:
-    try:
-        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
-    except OSError:
-        return ""

@@ -18,10 +18,14 @@ and refuses such a run.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 from avsn.config import load_yaml
+from avsn.runtime.params_check import RoleParamsError, check_file
 from avsn.runtime.role import Role
+from avsn.runtime.wiring import Wiring
 from avsn.sim.config import SimConfig
+from avsn.sim.layout import WORLD_NAMES
 from avsn.sim.role_core import SimRoleCore
 
 ACTION_BLOCK = "r1_action"
@@ -36,7 +40,7 @@ def action_of(snap) -> dict | None:
     """The r1_action data the core drives by; None when missing or stale (realtime: the loop hands
     us None once r1_action is older than its max_age_ms). ``valid = 0`` is rl saying "no meaningful
     command": it still answers its frame (lockstep must advance) but with a stop."""
-    if snap is None:
+    if not snap:  # Empty / Stale / Torn, or no r1_action wired
         return None
     if snap.valid:
         return snap.data
@@ -51,15 +55,23 @@ class SimRole(Role):
         world_seed: int | None = None  # layout seed (None: the world YAML's own)
         config: str | None = None  # SimConfig YAML (None: the paper's defaults)
 
+    @classmethod
+    def validate_params(cls, params: Params) -> None:
+        if params.world not in WORLD_NAMES and not Path(params.world).is_file():
+            raise RoleParamsError(
+                "world",
+                f"unknown world {params.world!r} (known: {', '.join(WORLD_NAMES)}, or a world YAML path)",
+            )
+        check_file("config", params.config, "sim config")
+
     def __init__(self, ctx, params: Params):
         super().__init__(ctx, params)
-        self.outputs = list(OUTPUT_BLOCKS)
         self.driven = ACTION_BLOCK in ctx.layout.blocks
         if self.driven:
-            self.inputs = [ACTION_BLOCK]
-            self.answer = ACTION_BLOCK
-            self.clock_owner = True
-        elif ctx.clock == "lockstep":
+            self.wiring = Wiring(inputs=[ACTION_BLOCK], outputs=OUTPUT_BLOCKS, answer=ACTION_BLOCK)
+        else:
+            self.wiring = Wiring(outputs=OUTPUT_BLOCKS)
+        if not self.driven and ctx.clock == "lockstep":
             raise SimRoleError(
                 "sim: the lockstep clock needs an r1_action writer (an rl role, or --except rl "
                 "with a driver attached); this run has none"

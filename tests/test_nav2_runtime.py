@@ -28,10 +28,10 @@ def test_rl_role_drives_with_nav2(tmp_path, monkeypatch):
         def driving():
             a, s = action.read(), state.read()
             return (
-                a is not None
+                a
                 and int(a.data["action_index"]) == -1  # outside the 180-way space
                 and float(a.data["linear_mps"]) > 0.1
-                and s is not None
+                and s
                 and float(s.data["velocities"][0]) > 0.1
             )
 

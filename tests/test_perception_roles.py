@@ -79,7 +79,7 @@ def test_video_file_drives_fusion_end_to_end(tmp_path, monkeypatch, video):
 
         def collect():
             s = obs.read()
-            if s is not None and s.valid:
+            if s and s.valid:
                 seen[s.frame_id] = s
             return len(seen) >= 5
 
@@ -143,7 +143,7 @@ def test_fusion_uses_the_heatmap_only_while_it_is_fresh(tmp_path, monkeypatch, v
         def fresh_observation():
             write_heat()  # keep it fresh until fusion (which loads its detector first) has used it
             s = obs.read()
-            return s is not None and int(s.data["inputs_fresh"]) & 4 and s
+            return s and int(s.data["inputs_fresh"]) & 4 and s
 
         fresh = run.wait_for(
             fresh_observation,
@@ -159,7 +159,7 @@ def test_fusion_uses_the_heatmap_only_while_it_is_fresh(tmp_path, monkeypatch, v
         assert np.all(fresh.data["fused_image"][30:40, 60:62, 1] >= floor)
         # stop writing: after attention_heatmap's max_age_ms (1 s) fusion goes back to zeros
         stale = run.wait_for(
-            lambda: (s := obs.read()) is not None and not int(s.data["inputs_fresh"]) & 4 and s,
+            lambda: (s := obs.read()) and not int(s.data["inputs_fresh"]) & 4 and s,
             timeout=10,
             what="an observation without the stale heatmap",
         )

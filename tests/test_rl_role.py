@@ -54,25 +54,25 @@ def test_rl_answers_then_stops_on_stale_and_invalid_observations(tmp_path, monke
     try:
         run.wait_manifest(timeout=30)
         obs, action = run.block("r1_observation"), run.block("r1_action")
-        run.wait_for(lambda: run.block("status_rl").read() is not None, what="rl running")
+        run.wait_for(lambda: run.block("status_rl").read().ok, what="rl running")
         for k in range(5):
             observation(k, obs)
             a = run.wait_for(
-                lambda k=k: (s := action.read()) is not None and s.data["answered_frame_id"] == k and s,
+                lambda k=k: (s := action.read()) and s.data["answered_frame_id"] == k and s,
                 what=f"answer to frame {k}",
             )
             assert int(a.data["stop_reason"]) == STOP_OK and 0 <= int(a.data["action_index"]) < 180
             time.sleep(0.05)
         # nothing new for longer than r1_observation's max_age_ms (200 ms): a stop, saying "stale"
         stale = run.wait_for(
-            lambda: (s := action.read()) is not None and int(s.data["stop_reason"]) == STOP_STALE and s,
+            lambda: (s := action.read()) and int(s.data["stop_reason"]) == STOP_STALE and s,
             timeout=5,
             what="the stale stop",
         )
         assert float(stale.data["linear_mps"]) == 0.0 and float(stale.data["angular_radps"]) == 0.0
         observation(5, obs, valid=False)
         invalid = run.wait_for(
-            lambda: (s := action.read()) is not None and int(s.data["stop_reason"]) == STOP_INVALID and s,
+            lambda: (s := action.read()) and int(s.data["stop_reason"]) == STOP_INVALID and s,
             timeout=5,
             what="the invalid stop",
         )
@@ -181,19 +181,19 @@ def test_default_run_is_the_pipeline_driven_by_goal_seek_scan(tmp_path, monkeypa
         def moving():
             a, s = action.read(), state.read()
             return (
-                a is not None
+                a
                 and int(a.data["stop_reason"]) == STOP_OK
-                and s is not None
+                and s
                 and (abs(float(s.data["velocities"][0])) > 0.05 or abs(float(s.data["velocities"][1])) > 0.05)
             )
 
         run.wait_for(moving, timeout=60, what="the rover driven by the policy")
         # the attention model answers once its 2 s history is full, and fusion passes it on
         heat = run.block("attention_heatmap")
-        run.wait_for(lambda: (h := heat.read()) is not None and h.valid, timeout=30, what="a heatmap")
+        run.wait_for(lambda: (h := heat.read()) and h.valid, timeout=30, what="a heatmap")
         obs = run.block("r1_observation")
         run.wait_for(
-            lambda: (o := obs.read()) is not None and int(o.data["inputs_fresh"]) & 4,
+            lambda: (o := obs.read()) and int(o.data["inputs_fresh"]) & 4,
             timeout=15,
             what="an observation with the heatmap",
         )
@@ -218,8 +218,8 @@ def test_rl_resets_the_policy_when_the_sim_episode_changes():
         "unit", RoleConfig(name="rl", kind="rl"), 0, layout, "realtime", logging.getLogger("rl")
     )
     role = RLRole(ctx, RLRole.Params(policy="random", policy_params={"seed": 0}))
-    assert "world_truth" in role.inputs and "world_truth" in role.latest_inputs
-    assert "world_truth" not in role.required
+    assert "world_truth" in role.wiring.inputs and "world_truth" in role.wiring.latest
+    assert "world_truth" not in role.wiring.required
     resets, written = [], []
     role.policy.reset = lambda: resets.append(len(written))
     role.write = lambda block, data, **kw: written.append((block, data))

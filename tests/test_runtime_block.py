@@ -12,9 +12,16 @@ from runtime_helpers import sweep, unique_run_id
 
 from avsn.runtime import (
     Block,
+    BlockExists,
     BlockMismatch,
     BlockMissing,
     BlockWriteError,
+    Empty,
+    PollMode,
+    SlotMeta,
+    Snapshot,
+    Stale,
+    Torn,
     build_block_spec,
     load_layout,
 )
@@ -132,19 +139,22 @@ def test_attach_refuses_missing_and_mismatched(run_id):
 def test_staleness_and_validity_are_reported(run_id):
     spec = build_block_spec("st", [("x", "int64", ())], writer="w", max_age_ms=50)
     with Block.create(spec, run_id) as w, Block.attach(spec, run_id) as r:
-        assert r.read() is None and r.last_outcome == "empty"
-        assert r.read(max_age_s=1.0) is None and r.last_outcome == "empty"
+        for outcome in (r.read(), r.read(max_age_s=1.0)):
+            assert isinstance(outcome, Empty) and not outcome and not outcome.ok
         old = time.monotonic_ns() - 2_000_000_000
-        w.write({"x": 1}, capture_ns=old)
-        assert r.read() is not None and r.last_outcome == "ok"
-        assert r.read(max_age_s=1.0) is None and r.last_outcome == "stale"
-        assert r.read_fresh() is None and r.last_outcome == "stale"
+        w.write({"x": 1}, capture_ns=old, frame_id=4)
+        snap = r.read()
+        assert isinstance(snap, Snapshot) and snap and snap.ok
+        stale = r.read(max_age_s=1.0)
+        assert isinstance(stale, Stale) and not stale and stale.frame_id == 4
+        assert 1.9 < stale.age_s < 10 and stale.max_age_s == 1.0
+        assert isinstance(r.read_fresh(), Stale) and r.read_fresh().max_age_s == 0.05
         w.write({"x": 2})
         snap = r.read_fresh()
-        assert snap is not None and snap.valid and 0 <= snap.age_s() < 1.0
+        assert snap.ok and snap.valid and 0 <= snap.age_s() < 1.0
         w.write(None, valid=False)
         snap = r.read_fresh()
-        assert snap is not None and not snap.valid and int(snap.data["x"]) == 0
+        assert snap.ok and not snap.valid and int(snap.data["x"]) == 0
         with pytest.raises(BlockWriteError):
             w.write(None, valid=True)
         w.unlink()
@@ -157,7 +167,50 @@ def test_read_into_reuses_the_private_buffer(run_id):
         first = r.read()
         w.write({"x": np.full(1000, 2, np.uint8)})
         second = r.read(out=first)
-        assert second.data["x"][0] == 2 and first._buf is second._buf
+        assert second.data["x"][0] == 2 and first.buf is second.buf
+        assert first.data["x"][0] == 2  # the reused buffer: the old snapshot's arrays changed too
+        w.unlink()
+
+
+def test_a_read_overlapping_every_write_is_torn(run_id):
+    spec = build_block_spec("tr", [("x", "int64", ())], writer="w", max_age_ms=100)
+    with Block.create(spec, run_id, max_retries=3) as w, Block.attach(spec, run_id, max_retries=3) as r:
+        w.write({"x": 1})
+        latest = int(w._hdr[16])
+        w._metas[latest][0] += 1  # the seqlock odd: as if the writer were mid-write forever
+        outcome = r.read()
+        assert isinstance(outcome, Torn) and outcome.attempts == 4 and not outcome
+        assert r.failures == 1 and r.retries == 3 and r.shared_retries == (3, 1)
+        w.unlink()
+
+
+def test_latest_meta_is_a_named_tuple(run_id):
+    spec = build_block_spec("lm", [("x", "int64", ())], writer="w", max_age_ms=100)
+    with Block.create(spec, run_id) as w:
+        w.write({"x": 1}, capture_ns=123, frame_id=9, valid=False)
+        meta = w.latest_meta()
+        assert isinstance(meta, SlotMeta)
+        assert meta == SlotMeta(number=1, capture_ns=123, frame_id=9, valid=False)
+        w.unlink()
+
+
+def test_creating_an_existing_segment_raises_block_exists(run_id):
+    spec = build_block_spec("ex", [("x", "int64", ())], writer="w", max_age_ms=100)
+    with Block.create(spec, run_id) as w:
+        with pytest.raises(BlockExists, match=f"avsn.{run_id}.ex already exists"):
+            Block.create(spec, run_id)
+        w.unlink()
+
+
+def test_a_misspelled_poll_mode_is_refused(run_id):
+    spec = build_block_spec("pm", [("x", "int64", ())], writer="w", max_age_ms=100)
+    with Block.create(spec, run_id) as w:
+        with pytest.raises(ValueError, match="poll must be one of futex, spin, yield, sleep; got 'yeild'"):
+            w.wait_newer(0, timeout_s=0.01, poll="yeild")
+        for mode in [*PollMode, "spin", "sleep"]:
+            assert not w.wait_newer(0, timeout_s=0.01, poll=mode)
+        w.write({"x": 1})
+        assert all(w.wait_newer(0, timeout_s=0.01, poll=m) for m in PollMode)
         w.unlink()
 
 
@@ -174,6 +227,26 @@ def test_wait_newer_sees_a_write_from_another_process(run_id):
         assert w.wait_newer(0, timeout_s=5)
         snap = w.read()
         assert int(snap.data["x"]) == 42 and snap.frame_id == 7
+        w.unlink()
+
+
+def test_a_futex_waiter_is_woken_by_the_write_of_another_process(run_id):
+    # the reader sleeps in the kernel (no polling) and must come back before its 30 s timeout
+    spec = build_block_spec("fx", [("x", "int64", ())], writer="w", max_age_ms=100)
+    with Block.create(spec, run_id) as w:
+        code = (
+            "import time; from avsn.runtime import Block, build_block_spec\n"
+            "s = build_block_spec('fx', [('x', 'int64', ())], writer='w', max_age_ms=100)\n"
+            f"b = Block.attach(s, {run_id!r}); time.sleep(0.3); b.write({{'x': 5}}); b.close()\n"
+        )
+        child = subprocess.Popen([sys.executable, "-c", code])
+        try:
+            t0 = time.monotonic()
+            assert w.wait_newer(0, timeout_s=30, poll=PollMode.FUTEX)
+            assert time.monotonic() - t0 < 25  # woken by the write, not by the timeout
+            assert int(w.read().data["x"]) == 5
+        finally:
+            child.wait(timeout=30)
         w.unlink()
 
 

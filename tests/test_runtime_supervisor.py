@@ -296,7 +296,7 @@ def test_a_stalled_input_reaches_on_unusable_inputs(runs, tmp_path):
     snap = r.block("bench_answer").read()
     assert not snap.valid
     status = r.wait_for(
-        lambda: (s := r.block("status_sink").read()) is not None and int(s.data["stale_inputs"]) >= 2 and s,
+        lambda: (s := r.block("status_sink").read()) and int(s.data["stale_inputs"]) >= 2 and s,
         what="stale input counts",
     )
     assert int(status.data["steps"]) >= 2

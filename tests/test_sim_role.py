@@ -105,9 +105,7 @@ def test_sim_role_lockstep_advances_only_when_answered(tmp_path, monkeypatch):
         assert state.publish_count == 1, "lockstep: no frame beyond 0 before it is answered"
         poses = []
         for k in range(5):
-            snap = run.wait_for(
-                lambda k=k: (s := state.read()) is not None and s.frame_id == k and s, what=f"frame {k}"
-            )
+            snap = run.wait_for(lambda k=k: (s := state.read()) and s.frame_id == k and s, what=f"frame {k}")
             poses.append(snap.data["pose"][:2].copy())
             drive(action, k, 0.7)
         run.wait_for(lambda: state.read().frame_id == 5, what="frame 5")

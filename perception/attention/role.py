@@ -25,10 +25,12 @@ from typing import Any
 
 import numpy as np
 
+from avsn.runtime.params_check import check_file, check_name
 from avsn.runtime.role import Role
+from avsn.runtime.wiring import Wiring
 from avsn.sim import camera_model as cm
 
-from ..detectors import make_detector, resolve_detector_name
+from ..detectors import available_detectors, make_detector, resolve_detector_name
 from ..heat import load_attention_predictor
 from ..lut_bank import LutBank
 from ..pipeline import rectified_view
@@ -48,21 +50,30 @@ class AttentionInferenceRole(Role):
         seed: int = 0  # detector noise seed
         threads: int = 1  # torch threads for the model (the other roles need the other cores)
 
+    @classmethod
+    def validate_params(cls, params: Params) -> None:
+        check_name("detector", params.detector, [*available_detectors(), "auto"], "detector")
+        check_file("weights", params.weights, "attention weights")
+
     def __init__(self, ctx, params: Params):
         super().__init__(ctx, params)
         if params.model_period_s < 0 or params.frame_period_s <= 0 or params.tolerance_s <= 0:
             raise ValueError(
                 "attention_inference: model_period_s must be >= 0, frame_period_s and tolerance_s > 0"
             )
-        self.inputs = ["fisheye_frame"]
-        self.required = {"fisheye_frame"}
-        self.trigger = "fisheye_frame"
-        self.outputs = ["attention_heatmap"]
         self.lockstep = ctx.clock == "lockstep"
+        inputs, latest = ["fisheye_frame"], []
         if "world_truth" in ctx.layout.blocks:  # optional: only to see a new episode of the sim
-            self.inputs.append("world_truth")
+            inputs.append("world_truth")
             if not self.lockstep:
-                self.latest_inputs.add("world_truth")
+                latest.append("world_truth")
+        self.wiring = Wiring(
+            inputs=inputs,
+            required=["fisheye_frame"],
+            trigger="fisheye_frame",
+            latest=latest,
+            outputs=["attention_heatmap"],
+        )
         self._heat: dict[str, Any] = {}
         self._episode: int | None = None
         self.model_runs = 0
@@ -98,7 +109,7 @@ class AttentionInferenceRole(Role):
         has_ids = bool(d["has_person_id"])
         heat = self._heat_for(resolve_detector_name(self.params.detector, has_ids))
         truth = inputs.get("world_truth")
-        if truth is not None and truth.valid:
+        if truth and truth.valid:
             episode = int(truth.data["episode"])
             if episode != self._episode:
                 heat.reset(self.params.seed)
