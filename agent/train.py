@@ -17,6 +17,7 @@ import json
 import logging
 import sys
 
+from avsn.cli_help import HelpParser
 from avsn.config import ConfigError, to_dict
 
 from .trainer import TrainConfig, Trainer
@@ -26,7 +27,7 @@ log = logging.getLogger("avsn.agent")
 
 def build_parser() -> argparse.ArgumentParser:
     d = TrainConfig()
-    p = argparse.ArgumentParser(prog="avsn-train agent", description=__doc__.split("\n\n")[0])
+    p = HelpParser(prog="avsn-train agent", description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default=d.env, help="gymnasium id (or avsn-agent/PixelGoalGrid[Dense]-v1)")
     p.add_argument("--steps", type=int, default=d.steps, help="total environment steps")
     p.add_argument("--envs", type=int, default=d.envs, help="parallel environments (gymnasium.vector)")

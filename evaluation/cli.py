@@ -9,13 +9,14 @@ missing in every table. ``--checkpoint "Active Vision=path.pt"`` makes a learned
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import sys
 from pathlib import Path
 
 import numpy as np
+
+from avsn.cli_help import HelpParser
 
 from .conditions import CONDITIONS, WORLDS
 from .report import collect, comparisons
@@ -113,9 +114,7 @@ def _parse_checkpoints(items: list[str]) -> tuple[tuple[str, str], ...]:
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [eval] %(levelname)s %(message)s")
-    ap = argparse.ArgumentParser(
-        prog="avsn-eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    ap = HelpParser(prog="avsn-eval", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run (or resume) an evaluation, then write the report")
     r.add_argument("--out", required=True, help="output folder (units/, manifest.json, tables, figures)")

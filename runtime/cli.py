@@ -33,8 +33,8 @@ EXIT_CODES = """exit codes:
      run or role, no live run, or several live runs and no --run-id
   3  avsn-proc only: the run's supervisor is gone (killed), the role stopped without being asked"""
 STATUS_HELP = """status table: STATE is the role's own state (or the supervisor's: backoff, failed); RATE_HZ
-its loop rate, with '<' when it runs below 90 % of its configured rate_hz (sources) or of its
-trigger's rate; STALE counts steps that found a required input stale, missing or invalid (the
+its loop rate, with '<' when its first output block is written below 90 % of the role's
+expected_hz (run config); STALE counts steps that found a required input stale, missing or invalid (the
 role then skipped the step or, like rl, stopped the robot). AGE_MS is the age of a block's latest
 data; '!' after it: that data is marked invalid (valid=0, "no meaningful data")."""
 

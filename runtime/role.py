@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from . import memory
 from .block import Block
 from .layout import Layout
 from .run_config import RoleConfig
@@ -131,6 +132,7 @@ class RoleLoop:
         self._steps_at_beat = 0
         self._last_beat = 0.0
         self._last_control = 0.0
+        self._next_trim = time.monotonic() + memory.TRIM_PERIOD_S
         self.counters = dict(steps=0, stale_inputs=0, errors=0, last_frame_id=-1)
         self.state = RoleState.INIT
         self.status: Block | None = None
@@ -290,6 +292,9 @@ class RoleLoop:
         self._durations[self._n % self._durations.size] = time.perf_counter() - t0
         self._n += 1
         self.counters["steps"] += 1
+        if time.monotonic() >= self._next_trim:  # fragmentation, not live objects, grows RSS
+            memory.trim()
+            self._next_trim = time.monotonic() + memory.TRIM_PERIOD_S
         frames = [s.frame_id for s in inputs.values() if s.ok]
         self.counters["last_frame_id"] = max(frames) if frames else self.role.frame_id
         self.beat()

@@ -34,7 +34,7 @@ import numpy as np
 from avsn.config import to_dict
 
 from . import manifest as mf
-from . import semaphores
+from . import memory, semaphores
 from .block import Block
 from .child import Child, tail_of
 from .cleanup import sweep_dead_runs, write_run_record
@@ -144,7 +144,12 @@ class Supervisor:
 
     def _spawn(self, c: Child) -> None:
         cmd = [sys.executable, "-m", "avsn.runtime.cli", "proc", c.name, "--run", self.run_id, "--supervised"]
-        env = dict(os.environ, AVSN_SUPERVISOR_PID=str(os.getpid()), PYTHONUNBUFFERED="1")
+        env = {
+            **memory.ROLE_ENV,
+            **os.environ,
+            "AVSN_SUPERVISOR_PID": str(os.getpid()),
+            "PYTHONUNBUFFERED": "1",
+        }
         with open(c.log_path, "ab") as logf:
             c.proc = subprocess.Popen(
                 cmd,

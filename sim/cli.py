@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 
+from avsn.cli_help import HelpParser
 from avsn.config import ConfigError
 
 log = logging.getLogger("avsn.sim")
@@ -46,7 +46,7 @@ def _list(_args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [sim] %(levelname)s %(message)s")
-    parser = argparse.ArgumentParser(prog="avsn-sim", description=__doc__)
+    parser = HelpParser(prog="avsn-sim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     v = sub.add_parser("view", help="top-down map + fisheye frame of a world, to PNG")
     v.add_argument("--world", default="inspection", help="inspection, construction, island or a YAML path")

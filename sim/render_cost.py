@@ -19,9 +19,11 @@ import argparse
 import time
 
 import numpy as np
-import pybullet as p
 
+from avsn.quiet_pybullet import import_pybullet
 from avsn.sim import camera_model as cm
+
+p = import_pybullet()  # without its "pybullet build time" banner on stdout
 
 SIZE_PX = 96
 

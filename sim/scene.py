@@ -12,10 +12,12 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pybullet as p
 
+from avsn.quiet_pybullet import import_pybullet
 from avsn.sim.config import PedestrianConfig, RoverConfig
 from avsn.sim.layout import Layout, Part
+
+p = import_pybullet()  # without its "pybullet build time" banner on stdout
 
 # collision filter bits: the rover gets its own group, so the LiDAR's rays ignore it
 GROUP_ROVER = 16

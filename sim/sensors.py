@@ -15,11 +15,13 @@ import math
 
 import cv2
 import numpy as np
-import pybullet as p
 
+from avsn.quiet_pybullet import import_pybullet
 from avsn.sim import camera_model as cm
 from avsn.sim.config import CameraConfig, LidarConfig
 from avsn.sim.scene import RAY_MASK_WORLD
+
+p = import_pybullet()  # without its "pybullet build time" banner on stdout
 
 
 @dataclasses.dataclass

@@ -20,8 +20,8 @@ import tempfile
 from collections.abc import Sequence
 
 import numpy as np
-import pybullet as p
 
+from avsn.quiet_pybullet import import_pybullet
 from avsn.sim import geometry2d as g2
 from avsn.sim.config import SimConfig, WorldConfig
 from avsn.sim.layout import Layout, generate_layout, load_world, sample_free
@@ -30,6 +30,8 @@ from avsn.sim.reward import RewardTerms, compute_reward
 from avsn.sim.rover import Rover, wrap_angle
 from avsn.sim.scene import Scene
 from avsn.sim.sensors import Cameras, Image, Light, lidar_scan
+
+p = import_pybullet()  # without its "pybullet build time" banner on stdout
 
 MAX_PEDESTRIANS = 3
 

@@ -21,3 +21,22 @@ def one_torch_thread(request):
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def dev_shm_left_as_found():
+    """The suite leaves /dev/shm as it found it: no segment and no named semaphore (sem.mp-*) of
+    ours outlives its test. An entry counts as left behind when it is new and no live process
+    maps it (another job's live segments on a shared machine are mapped by their owner)."""
+    from pathlib import Path
+
+    from avsn.runtime.cleanup import segments_in_use
+
+    shm = Path("/dev/shm")
+    before = {p.name for p in shm.iterdir()} if shm.is_dir() else set()
+    yield
+    if not shm.is_dir():
+        return
+    new = sorted({p.name for p in shm.iterdir()} - before)
+    left = sorted(set(new) - segments_in_use(new))
+    assert not left, f"the test suite left {len(left)} entries in /dev/shm: {left[:10]}"

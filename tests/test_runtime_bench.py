@@ -6,23 +6,23 @@ import sys
 
 import pytest
 
-from avsn.runtime import bench_latency as bl
+from avsn.benchmarks.latency import cli, pairs, payloads, report, stages
 from avsn.runtime.shm import list_segments
 
 
 def test_payload_sizes_match_the_layout():
-    specs = bl.payload_specs()
+    specs = payloads.payload_specs()
     assert specs["64B"].payload_bytes == 64
     assert specs["r1_observation"].payload_bytes == 96 * 96 * 3 + 192 * 4 + 4 + 12 + 8 + 8 + 1
     assert specs["fisheye_frame"].payload_bytes >= 640 * 640 * (3 + 4 + 1)
     assert specs["8MiB"].payload_bytes == 8 * 2**20
 
 
-@pytest.mark.parametrize("transport", ["blocks", "pipe"])
-def test_ping_pong_measures_one_way_below_round_trip(transport):
-    spec = bl.payload_specs()["r1_observation"]
-    run_id = f"benchtest{transport}"
-    r = bl.run_pair(transport, "r1_observation", spec, 60, "back-to-back", 1000, "yield", run_id)
+@pytest.mark.parametrize("transport, wait", [("blocks", "futex"), ("blocks", "yield"), ("pipe", "blocking")])
+def test_ping_pong_measures_one_way_below_round_trip(transport, wait):
+    spec = payloads.payload_specs()["r1_observation"]
+    run_id = f"benchtest{transport}{wait}"
+    r = pairs.run_pair(transport, "r1_observation", spec, 60, "back-to-back", 1000, wait, run_id)
     assert r["n"] == 60 and r["bytes"] == spec.payload_bytes
     ow, rtt = r["one_way_us"], r["rtt_us"]
     assert 0 < ow["p50"] <= ow["p99"] <= ow["max"]
@@ -33,7 +33,7 @@ def test_ping_pong_measures_one_way_below_round_trip(transport):
 def test_missing_bench_extra_is_reported_as_skipped(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "iceoryx2", None)  # import iceoryx2 -> ImportError
     monkeypatch.setitem(sys.modules, "zmq", None)
-    code = bl.main(
+    code = cli.main(
         ["--sections", "pairs", "--transports", "blocks,iceoryx2,zmq", "--payloads", "64B",
          "--schedules", "back-to-back", "-n", "40", "--waits", "yield"]
     )  # fmt: skip
@@ -44,12 +44,30 @@ def test_missing_bench_extra_is_reported_as_skipped(monkeypatch, capsys):
 
 
 def test_copy_cost_compares_against_two_copies():
-    c = bl.copy_cost(reps=5, run_id="benchtestcopy")
-    assert c["bytes"] == bl.payload_specs()["fisheye_frame"].payload_bytes
+    c = stages.copy_cost(reps=5, run_id="benchtestcopy")
+    assert c["bytes"] == payloads.payload_specs()["fisheye_frame"].payload_bytes
     assert c["write_read_us"] > 0 and c["two_copyto_us"] > 0
     assert list_segments("benchtestcopy") == []
 
 
 def test_unknown_transport_is_a_usage_error(capsys):
-    assert bl.main(["--transports", "carrier_pigeon"]) == 2
+    assert cli.main(["--transports", "carrier_pigeon"]) == 2
     assert "carrier_pigeon" in capsys.readouterr().err
+
+
+def _row(transport, wait, p50, p99):
+    return {"transport": transport, "payload": "r1_observation", "schedule": "paced", "wait": wait,
+            "one_way_us": {"p50": p50, "p99": p99}, "receiver_cpu": 0.02}  # fmt: skip
+
+
+def test_summary_says_under_which_load_it_was_measured():
+    rows = [_row("queue", "blocking", 300.0, 4000.0), _row("blocks", "futex", 100.0, 1500.0)]
+    loaded = {"pairs": rows, "load": {"cpus": 2, "before": 4.0, "after": 6.0, "busy_processes": 0}}
+    lines = report.targets(loaded)
+    assert lines[0].startswith("load: average 4.0 at start, 6.0 at end, on 2 cpus")
+    assert "BUSY before the run" in lines[0] and "only ratios between rows of this run" in lines[0]
+    assert "blocks p50 100 us vs Queue 300 us" in lines[1] and "met; blocks p99 1500 us" in lines[1]
+    quiet = {"pairs": rows, "load": {"cpus": 2, "before": 0.2, "after": 0.3, "busy_processes": 0}}
+    lines = report.targets(quiet)
+    assert "quiet before the run" in lines[0]
+    assert "Queue / blocks p50 = 300 / 100 us = 3.0x (quiet-machine target >= 10x): NOT met" in lines[1]

@@ -15,6 +15,8 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from avsn.cli_help import HelpParser
+
 from .dataset import SPLITS, AttentionDataset, DatasetError
 from .generate import WORLDS, GenerationSettings, generate, open_writer
 
@@ -24,7 +26,7 @@ PERSON_IN_TARGET = 0.5  # a target "has a person" when its heatmap reaches this 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="avsn-dataset attention", description=__doc__.splitlines()[0])
+    ap = HelpParser(prog="avsn-dataset attention", description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, help="dataset directory (created, or continued)")
     ap.add_argument("--worlds", default=",".join(WORLDS), help="comma-separated world names")
     ap.add_argument("--episodes-per-world", type=int, default=4)

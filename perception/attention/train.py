@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from avsn.cli_help import HelpParser
 from avsn.config import ConfigError, from_dict, load_yaml, override, to_dict
 
 from ..schedules import warmup_cosine
@@ -326,7 +327,7 @@ class Trainer:
 
 # ---- command line --------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="avsn-train attention", description=__doc__.split("\n\n")[0])
+    p = HelpParser(prog="avsn-train attention", description=__doc__.split("\n\n")[0])
     a = p.add_argument
     a("--config", help="YAML file of TrainConfig keys (flags given here override it)")
     a("--data", help="attention dataset directory (avsn-dataset attention)")

@@ -29,11 +29,13 @@ import itertools
 import math
 
 import numpy as np
-import pybullet as p
 
+from avsn.quiet_pybullet import import_pybullet
 from avsn.sim.layout import sample_free
 from avsn.sim.rover import wrap_angle
 from avsn.sim.scene import RAY_MASK_WORLD
+
+p = import_pybullet()  # without its "pybullet build time" banner on stdout
 
 MAX_TURN_RADPS = 1.2
 WINDOW_HALF_FOV_RAD = math.radians(20.0)

@@ -23,7 +23,6 @@ with the same config resumes where it stopped.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import logging
@@ -35,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from avsn.cli_help import HelpParser
 from avsn.config import from_dict, load_yaml, override, to_dict
 
 from .boxes import person_boxes
@@ -318,7 +318,7 @@ def load_split(root: str | Path, split: str, size_px: int | str, with_mask: bool
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="avsn-dataset detector", description=__doc__.split("\n\n")[0])
+    ap = HelpParser(prog="avsn-dataset detector", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="dataset directory (resumed if it exists)")
     ap.add_argument("--config", help="YAML file with DataConfig fields")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a field")

@@ -10,7 +10,6 @@ holds parameters, optimizer state, random states and config, and a rerun resumes
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import logging
@@ -22,6 +21,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from avsn.cli_help import HelpParser
 from avsn.config import from_dict, load_yaml, override, to_dict
 
 from ..schedules import warmup_cosine
@@ -235,7 +235,7 @@ def train(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="avsn-train detector", description=__doc__.split("\n\n")[0])
+    ap = HelpParser(prog="avsn-train detector", description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--data",
         required=True,

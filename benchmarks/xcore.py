@@ -6,7 +6,7 @@ the other core has just written (each 64-byte line travels from the writer's cac
 copies the same bytes from its own cache. The difference is the price of moving the payload
 between cores, which no transport that hands the reader its own copy can avoid.
 
-    python -m avsn.runtime.bench_xcore [--frames 2000]
+    python -m avsn.benchmarks.xcore [--frames 2000]
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
-from .block import Block
-from .layout import load_layout
+from avsn.runtime.block import Block
+from avsn.runtime.layout import load_layout
 
 BLOCK = "r1_observation"
 
@@ -80,9 +80,7 @@ def measure(frames: int = 2000, period_s: float = 0.002) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m avsn.runtime.bench_xcore", description=__doc__.split("\n")[0]
-    )
+    ap = argparse.ArgumentParser(prog="python -m avsn.benchmarks.xcore", description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=2000)
     args = ap.parse_args(argv)
     r = measure(args.frames)

@@ -1,0 +1,1 @@
+"""AVSN benchmarks (installed as ``avsn.benchmarks``): figures, not tests. docs/benchmarks.md."""

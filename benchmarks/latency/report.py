@@ -1,0 +1,180 @@
+"""The benchmark's output: a table, markdown, and the summary against the targets."""
+
+from __future__ import annotations
+
+
+def _fmt(d: dict, key: str) -> str:
+    v = d.get(key)
+    return f"{v:.1f}" if isinstance(v, float) else "-"
+
+
+def render(results: dict) -> str:
+    lines = [f"avsn-bench-latency  {results['machine']}", ""]
+    lines.append(
+        f"{'TRANSPORT':<10}{'PAYLOAD':<16}{'BYTES':>9} {'SCHEDULE':<13}{'WAIT':<9}{'N':>6}"
+        f"{'1W_P50':>9}{'1W_P99':>9}{'1W_P999':>9}{'1W_MAX':>9}{'RTT_P50':>9}{'RTT_P99':>9}{'RTT_MAX':>9}{'CPU_B':>7}"
+    )
+    for r in results["pairs"]:
+        sched = r["schedule"] + (f"@{r['rate_hz']:g}" if r["rate_hz"] else "")
+        ow, rt = r["one_way_us"], r["rtt_us"]
+        cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
+        lines.append(
+            f"{r['transport']:<10}{r['payload']:<16}{r['bytes']:>9} {sched:<13}{r['wait']:<9}{r['n']:>6}"
+            f"{_fmt(ow, 'p50'):>9}{_fmt(ow, 'p99'):>9}{_fmt(ow, 'p99.9'):>9}{_fmt(ow, 'max'):>9}"
+            f"{_fmt(rt, 'p50'):>9}{_fmt(rt, 'p99'):>9}{_fmt(rt, 'max'):>9}{cpu:>7}"
+        )
+    lines.append("(microseconds; 1W = one-way capture -> receiver's copy done; CPU_B = receiver CPU / wall)")
+    for name, why in results["skipped"].items():
+        lines.append(f"skipped {name}: {why}")
+    if "copy" in results:
+        c = results["copy"]
+        lines += [
+            "",
+            f"copy cost, fisheye_frame ({c['bytes']} B): write + read(out=) {c['write_read_us']:.0f} us, "
+            f"write + read (fresh buffer) {c['write_read_fresh_buffer_us']:.0f} us, "
+            f"two np.copyto {c['two_copyto_us']:.0f} us -> ratio {c['ratio']:.2f} "
+            f"({c['ratio_fresh_buffer']:.2f} with a fresh buffer)",
+        ]
+    if "detect" in results:
+        d = results["detect"]
+        lines += [
+            "",
+            f"supervisor detection (heartbeat {d['heartbeat_s'] * 1e3:.0f} ms): "
+            f"dead role max {d['dead_max_ms']:.1f} ms "
+            f"({', '.join(f'{x:.1f}' for x in d['dead_ms'])}); hung role max {d['hung_max_ms']:.0f} ms = "
+            f"{d['hung_max_periods']:.2f} heartbeat periods ({', '.join(f'{x:.0f}' for x in d['hung_ms'])})",
+        ]
+    if "pipeline" in results:
+        lines += [
+            "",
+            f"{'BLOCK':<26}{'SAMPLES':>8}{'RATE_HZ':>8}{'P50_US':>10}{'P99_US':>10}{'MAX_US':>10}"
+            "  (valid publications; capture_ns -> publish_ns)",
+        ]
+        for n, s in results["pipeline"].items():
+            lines.append(
+                f"{n:<26}{s['samples']:>8}{_fmt(s, 'rate_hz'):>8}{_fmt(s, 'p50'):>10}{_fmt(s, 'p99'):>10}"
+                f"{_fmt(s, 'max'):>10}"
+            )
+    if results.get("targets"):
+        lines += ["", "summary (what was measured, under which load, against which target):"]
+        lines += [f"  {t}" for t in results["targets"]]
+    return "\n".join(lines)
+
+
+def markdown(results: dict) -> str:
+    """The same figures as :func:`render`, as markdown tables (for docs/benchmarks.md)."""
+    lines = [
+        f"Machine: {results['machine']}. Command: `{results['command']}`",
+        "",
+        "| transport | payload | bytes | schedule | wait | n | 1-way p50 | p99 | p99.9 | max "
+        "| RTT p50 | p99 | max | receiver CPU |",
+        "|---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results["pairs"]:
+        sched = r["schedule"] + (f" @ {r['rate_hz']:g} Hz" if r["rate_hz"] else "")
+        ow, rt = r["one_way_us"], r["rtt_us"]
+        cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
+        lines.append(
+            f"| {r['transport']} | {r['payload']} | {r['bytes']} | {sched} | {r['wait']} | {r['n']} "
+            f"| {_fmt(ow, 'p50')} | {_fmt(ow, 'p99')} | {_fmt(ow, 'p99.9')} | {_fmt(ow, 'max')} "
+            f"| {_fmt(rt, 'p50')} | {_fmt(rt, 'p99')} | {_fmt(rt, 'max')} | {cpu} |"
+        )
+    lines.append("")
+    lines.append("Times in microseconds.")
+    for name, why in results["skipped"].items():
+        lines.append(f"Skipped {name}: {why}.")
+    text = render(results).split("\n")
+    extra = [ln for ln in text if ln.startswith(("copy cost", "supervisor detection"))]
+    if extra:
+        lines += ["", *[f"- {ln}" for ln in extra]]
+    if "pipeline" in results:
+        lines += [
+            "",
+            "| block | valid samples | rate Hz | capture->publish p50 | p99 | max |",
+            "|---|---:|---:|---:|---:|---:|",
+        ]
+        for n, st in results["pipeline"].items():
+            lines.append(
+                f"| {n} | {st['samples']} | {_fmt(st, 'rate_hz')} | {_fmt(st, 'p50')} | {_fmt(st, 'p99')} "
+                f"| {_fmt(st, 'max')} |"
+            )
+    if results.get("targets"):
+        lines += ["", "Summary (computed by the tool from the rows above, with the load it ran under):", ""]
+        lines += [f"- {t}" for t in results["targets"]]
+    return "\n".join(lines)
+
+
+def _pair(results: dict, transport: str, payload: str, wait: str | None = None, schedule: str = "paced"):
+    for r in results["pairs"]:
+        if (r["transport"], r["payload"], r["schedule"]) == (transport, payload, schedule) and (
+            wait is None or r["wait"] == wait
+        ):
+            return r
+    return None
+
+
+def load_summary(results: dict) -> str:
+    """What the machine was doing: load average before and after, the busy processes we added."""
+    load = results.get("load")
+    if not load:
+        return "load: not recorded"
+    cpus, before, after, busy = load["cpus"], load["before"], load["after"], load["busy_processes"]
+    quiet = before <= 0.5 * cpus
+    verdict = (
+        "quiet before the run: absolute figures are the transports' own cost"
+        if quiet
+        else f"BUSY before the run ({before:.1f} > {0.5 * cpus:.1f}): latencies include waiting for a "
+        "core; only ratios between rows of this run are comparable, absolute figures are not"
+    )
+    added = f"; {busy} busy process(es) added by --load" if busy else ""
+    return f"load: average {before:.1f} at start, {after:.1f} at end, on {cpus} cpus{added}; {verdict}"
+
+
+def targets(results: dict) -> list[str]:
+    """The summary: what was measured, under which load, and each figure against its target."""
+    out = [load_summary(results)]
+    load = results.get("load") or {}
+    loaded = bool(load.get("busy_processes")) or load.get("before", 0) > 0.5 * load.get("cpus", 1)
+    queue = _pair(results, "queue", "r1_observation")
+    q50 = queue["one_way_us"].get("p50") if queue else None
+    waits = sorted({r["wait"] for r in results["pairs"] if r["transport"] == "blocks"})
+    for wait in waits:
+        ours = _pair(results, "blocks", "r1_observation", wait)
+        iox = _pair(results, "iceoryx2", "r1_observation", wait)
+        if not ours:
+            continue
+        b50, b99 = ours["one_way_us"].get("p50"), ours["one_way_us"].get("p99")
+        what = f"r1_observation paced one-way [{wait}]"
+        if q50:
+            ratio = q50 / b50
+            if loaded:
+                out.append(
+                    f"{what}: blocks p50 {b50:.0f} us vs Queue {q50:.0f} us (under load, target: below "
+                    f"Queue's): {'met' if b50 < q50 else 'NOT met'}; blocks p99 {b99:.0f} us "
+                    f"(target < 2000 us): {'met' if b99 < 2000 else 'NOT met'}"
+                )
+            else:
+                out.append(
+                    f"{what}: Queue / blocks p50 = {q50:.0f} / {b50:.0f} us = {ratio:.1f}x "
+                    f"(quiet-machine target >= 10x): {'met' if ratio >= 10 else 'NOT met'}"
+                )
+        if iox:
+            i50 = iox["one_way_us"].get("p50")
+            out.append(
+                f"{what}: blocks / iceoryx2 [{iox['wait']}] p50 = {b50 / i50:.2f}x (target <= 3x): "
+                f"{'met' if b50 / i50 <= 3 else 'NOT met'}"
+            )
+        cpu = ours.get("receiver_cpu")
+        if cpu is not None:
+            out.append(f"{what}: receiver CPU {100 * cpu:.0f} % of wall time while waiting at the paced rate")
+    if "copy" in results:
+        ratio = results["copy"]["ratio"]
+        out.append(
+            f"fisheye_frame write+read / two np.copyto = {ratio:.2f} (target <= 1.5): "
+            f"{'met' if ratio <= 1.5 else 'NOT met'}"
+        )
+    if "detect" in results:
+        d = results["detect"]
+        out.append(f"dead role noticed within {d['dead_max_ms']:.1f} ms (target <= 100 ms)")
+        out.append(f"hung role noticed within {d['hung_max_periods']:.2f} heartbeat periods (target <= 3)")
+    return out

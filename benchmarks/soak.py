@@ -1,0 +1,191 @@
+"""avsn-bench-soak: run the pipeline for a long time and watch every role's memory, fds and segments.
+
+Starts ``avsn-supervisor start`` (the default run unless ``--config``) for ``--minutes``, samples
+every ``--interval-s`` each role process's RSS (``/proc/PID/status`` VmRSS), its open file
+descriptors (``/proc/PID/fd``) and the run's segments in /dev/shm, and reports for each role the
+slope of a least-squares line through the samples after ``--warmup-minutes``, in MB per hour and
+in percent of the role's RSS per hour (target: no role above 1 %/h). The samples are written to
+``--json`` after every sample, so a soak cut short still has its data; ``--from-json`` re-renders.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from avsn.cli_help import HelpParser
+from avsn.runtime.block import Block
+from avsn.runtime.layout import layout_from_dict
+from avsn.runtime.manifest import ManifestError, read_manifest
+from avsn.runtime.shm import list_segments
+
+TARGET_PCT_PER_H = 1.0
+
+
+def proc_sample(pid: int) -> dict | None:
+    """RSS (MB) and open fds of a live process, or None when it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            rss_kb = next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+        fds = len(os.listdir(f"/proc/{pid}/fd"))
+    except (OSError, StopIteration, ValueError):
+        return None
+    return {"rss_mb": rss_kb / 1024, "fds": fds}
+
+
+def slopes(samples: list[dict], warmup_s: float) -> dict[str, dict]:
+    """Per role: least-squares slope of RSS and fds after the warm-up (per hour), and the spread."""
+    out: dict[str, dict] = {}
+    names = sorted({n for s in samples for n in s["roles"]})
+    for name in names:
+        pts = [(s["t_s"], s["roles"][name]) for s in samples if s["t_s"] >= warmup_s and name in s["roles"]]
+        pids = {p["pid"] for _, p in pts}
+        if len(pts) < 3:
+            out[name] = {"samples": len(pts)}
+            continue
+        t_h = np.array([t for t, _ in pts]) / 3600.0
+        rss = np.array([p["rss_mb"] for _, p in pts])
+        fds = np.array([p["fds"] for _, p in pts], np.float64)
+        rss_slope = float(np.polyfit(t_h, rss, 1)[0])
+        out[name] = {
+            "samples": len(pts),
+            "span_min": float((t_h[-1] - t_h[0]) * 60),
+            "rss_first_mb": float(rss[0]),
+            "rss_last_mb": float(rss[-1]),
+            "rss_mb_per_h": rss_slope,
+            "rss_pct_per_h": 100.0 * rss_slope / float(rss[0]),
+            "fds_per_h": float(np.polyfit(t_h, fds, 1)[0]),
+            "fds_first": int(fds[0]),
+            "fds_last": int(fds[-1]),
+            "restarted": len(pids) > 1,
+        }
+    segs = [(s["t_s"], s["segments"]) for s in samples if s["t_s"] >= warmup_s]
+    if segs:
+        out["_segments"] = {"first": segs[0][1], "last": segs[-1][1], "max": max(n for _, n in segs)}
+    return out
+
+
+def render(data: dict) -> str:
+    s = data["slopes"]
+    lines = [
+        f"avsn-bench-soak: {data['command']}",
+        f"ran {data['elapsed_min']:.1f} of {data['minutes']:g} min; slopes after a "
+        f"{data['warmup_minutes']:g} min warm-up; load average {data['load_start']:.1f} at start, "
+        f"{data['load_end']:.1f} at end on {os.cpu_count()} cpus",
+        f"{'ROLE':<22}{'N':>5}{'SPAN_MIN':>9}{'RSS_MB':>16}{'MB/H':>8}{'%/H':>7}{'FDS':>10}{'FDS/H':>7}"
+        "  VERDICT",
+    ]
+    for name, r in s.items():
+        if name.startswith("_"):
+            continue
+        if "rss_mb_per_h" not in r:
+            lines.append(f"{name:<22}{r['samples']:>5}  too few samples after the warm-up")
+            continue
+        ok = r["rss_pct_per_h"] <= TARGET_PCT_PER_H and r["fds_last"] <= r["fds_first"] + 2
+        verdict = ("ok" if ok else "GROWS") + (" (restarted)" if r["restarted"] else "")
+        lines.append(
+            f"{name:<22}{r['samples']:>5}{r['span_min']:>9.1f}"
+            f"{r['rss_first_mb']:>8.1f}->{r['rss_last_mb']:<6.1f}{r['rss_mb_per_h']:>8.2f}"
+            f"{r['rss_pct_per_h']:>7.2f}{r['fds_first']:>5}->{r['fds_last']:<4}{r['fds_per_h']:>7.1f}"
+            f"  {verdict}"
+        )
+    if "_segments" in s:
+        g = s["_segments"]
+        lines.append(
+            f"segments of the run: {g['first']} after the warm-up, {g['last']} at the end (max {g['max']})"
+        )
+    lines.append(f"target: no role grows by more than {TARGET_PCT_PER_H:g} %/h of its RSS after the warm-up")
+    return "\n".join(lines)
+
+
+def _attach_control(run_id: str, deadline: float) -> tuple[Block, dict]:
+    while time.monotonic() < deadline:
+        try:
+            m = read_manifest(run_id)
+            return Block.attach(layout_from_dict(m["layout"]).blocks["control"], run_id), m
+        except (ManifestError, OSError, ValueError):
+            time.sleep(0.2)
+    raise RuntimeError(f"run {run_id} did not come up")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = HelpParser(
+        prog="avsn-bench-soak",
+        description=__doc__.split("\n\n")[0],
+    )
+    p.add_argument("--minutes", type=float, default=60.0, help="how long the run lasts")
+    p.add_argument("--warmup-minutes", type=float, default=5.0, help="samples before this are not fitted")
+    p.add_argument("--interval-s", type=float, default=30.0, help="seconds between samples")
+    p.add_argument("--config", help="run config (None: the default AVSN pipeline)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--json", help="write the samples and slopes here (after every sample)")
+    p.add_argument("--from-json", help="do not run: render an earlier --json file")
+    args = p.parse_args(argv)
+    if args.from_json:
+        print(render(json.loads(Path(args.from_json).read_text())))
+        return 0
+    run_id = f"soak-{os.getpid()}"
+    cmd = [sys.executable, "-m", "avsn.runtime.cli", "supervisor", "start", "--no-live", "--run-id", run_id,
+           "--duration", str(args.minutes * 60 + 5)]  # fmt: skip
+    if args.config:
+        cmd += ["--config", args.config]
+    for o in args.overrides:
+        cmd += ["--set", o]
+    data = {"command": " ".join(["avsn-bench-soak", *(argv if argv is not None else sys.argv[1:])]),
+            "minutes": args.minutes, "warmup_minutes": args.warmup_minutes, "load_start": os.getloadavg()[0],
+            "samples": []}  # fmt: skip
+    sup = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    control = None
+    try:
+        control, manifest = _attach_control(run_id, time.monotonic() + 120)
+        roles = {r["index"]: r["name"] for r in manifest["roles"]}
+        t0 = time.monotonic()
+        n = int(args.minutes * 60 / args.interval_s)
+        for k in tqdm(range(n + 1), desc="soak samples", unit="sample"):
+            time.sleep(max(0.0, t0 + k * args.interval_s - time.monotonic()))
+            if sup.poll() is not None:
+                break
+            snap = control.read()
+            sample = {"t_s": time.monotonic() - t0, "roles": {}, "segments": len(list_segments(run_id))}
+            for i, name in roles.items():
+                pid = int(snap.data["role_pid"][i]) if snap else 0
+                got = proc_sample(pid) if pid else None
+                if got:
+                    sample["roles"][name] = {"pid": pid, **got}
+            sup_s = proc_sample(sup.pid)
+            if sup_s:
+                sample["roles"]["supervisor"] = {"pid": sup.pid, **sup_s}
+            data["samples"].append(sample)
+            data["elapsed_min"] = sample["t_s"] / 60
+            data["load_end"] = os.getloadavg()[0]
+            data["slopes"] = slopes(data["samples"], args.warmup_minutes * 60)
+            if args.json:
+                Path(args.json).write_text(json.dumps(data, indent=1))
+    finally:
+        if control is not None:
+            control.close()
+        if sup.poll() is None:
+            os.kill(sup.pid, signal.SIGTERM)
+        try:
+            sup.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(sup.pid, signal.SIGKILL)
+            sup.wait()
+    if "slopes" not in data:
+        print(f"avsn-bench-soak: error: no samples; supervisor said: {sup.stderr.read().decode()[-2000:]}",
+              file=sys.stderr)  # fmt: skip
+        return 1
+    print(render(data))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
