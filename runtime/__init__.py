@@ -1,6 +1,6 @@
 """AVSN runtime: shared-memory blocks, the layout, process roles, the supervisor (paper 3.3.3).
 
-Public API (ARCHITECTURE.md, "Block protocol")::
+Public API (docs/runtime.md, "The block protocol")::
 
     layout = load_layout("shm_layout.yaml")
     spec = layout.blocks["r1_observation"]

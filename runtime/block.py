@@ -1,6 +1,6 @@
 """One shared-memory block: an N-slot seqlock with one writer and any number of readers.
 
-ARCHITECTURE.md "Block protocol". Binary form (all little-endian, offsets in bytes):
+docs/runtime.md "The block protocol". Binary form (all little-endian, offsets in bytes):
 
     header (256 B)  u64 words: 0 magic "AVSNBLK2", 1 version, 2 header size, 3 slots,
                     4 logical size, 5 slot size, 6-7 layout hash (16 B), 8 writer pid;

@@ -14,7 +14,7 @@ ROLE_KINDS: dict[str, str] = {
     "test_pattern": "avsn.runtime.bench_graph:TestPatternSource",
     "relay": "avsn.runtime.bench_graph:Relay",
     "sink": "avsn.runtime.bench_graph:Sink",
-    # the AVSN pipeline (ARCHITECTURE.md "Data flow"); modules provided by their parts
+    # the AVSN pipeline (docs/runtime.md); modules provided by their parts
     "sim": "avsn.sim.role:SimRole",
     "frame_acquisition": "avsn.perception.roles:FrameAcquisitionRole",
     "attention_inference": "avsn.perception.attention.role:AttentionInferenceRole",

@@ -255,7 +255,7 @@ class RoleLoop:
                 if not waited:
                     waited, self.state = True, RoleState.WAITING
                 self.beat()
-                block.wait_newer(count, left)
+                block.wait_newer(count, left, self.ctx.config.wait)
         finally:
             self.state = prev
 

@@ -40,6 +40,9 @@ class RoleConfig:
     # the rate its first output block should be written at (the status table marks a role below
     # 90 % of it with '<'); None: not checked
     expected_hz: float | None = None
+    # how the role waits for an input: futex (sleep in the kernel until the write), or poll
+    # (spin, yield, sleep: 50 us naps), e.g. for a baseline measurement
+    wait: Literal["futex", "spin", "yield", "sleep"] = "futex"
 
     def __post_init__(self):
         if self.expected_hz is not None and self.expected_hz <= 0:

@@ -1,6 +1,6 @@
 """The supervisor: creates a run's blocks, starts its roles, watches them, stops and cleans up.
 
-ARCHITECTURE.md "Processes and the supervisor". One run:
+docs/runtime.md "The supervisor". One run:
 
 1. ``prepare`` validates everything before anything exists in /dev/shm: the run config, the layout
    (plus the config's extra blocks and a status block per role), every role kind and its params.

@@ -16,6 +16,7 @@ import pytest
 from avsn.evaluation.cli import main
 from avsn.evaluation.records import load_records
 from avsn.evaluation.runner import EvalSettings, plan_units, run_unit, unit_paths
+from avsn.runtime import semaphores
 
 ARGS = ["--conditions", "Nav2 (forward)", "Active Vision", "--worlds", "island", "--minutes", "0.8",
         "--segment-minutes", "0.2", "--workers", "1", "--source", "sim", "--no-progress"]  # fmt: skip
@@ -45,8 +46,12 @@ def test_runner_resumes_after_being_killed(tmp_path):
     done_before = {p.name: p.stat().st_mtime_ns for p in units.glob("*.npz")}
     assert 1 <= len(done_before) < 4, "the runner should have been killed mid-way"
     assert not (out / "report.md").exists()
+    # killpg took the resource tracker too: the pool's named semaphores are left, recorded ...
+    left = json.loads((semaphores.records_dir() / f"{proc.pid}.json").read_text())["names"]
+    assert len(left) == 9 and all(Path(f"/dev/shm/sem.{n.lstrip('/')}").exists() for n in left)
 
     assert main(["run", "--out", str(out), *ARGS]) == 0
+    assert not any(Path(f"/dev/shm/sem.{n.lstrip('/')}").exists() for n in left)  # ... swept by the rerun
     after = {p.name: p.stat().st_mtime_ns for p in units.glob("*.npz")}
     assert len(after) == 4
     assert all(after[k] == v for k, v in done_before.items())  # finished units were not recomputed

@@ -34,11 +34,7 @@ def run_dir(tmp_path, monkeypatch):
         ("roles.sim.params.world=atlantis", "roles.sim.params.world: unknown world 'atlantis' (known: "),
         ("roles.fusion.params.detector=yolo9", "roles.fusion.params.detector: unknown detector 'yolo9'"),
         ("roles.fusion.params.depth=lidar", "roles.fusion.params.depth: unknown depth source 'lidar'"),
-        (
-            "roles.attention_inference.params.weights=/nonexistent/attention.pt",
-            "roles.attention_inference.params.weights: attention weights '/nonexistent/attention.pt' "
-            "does not exist",
-        ),
+        ("roles.attention_inference.params.detector=eyes", "attention_inference.params.detector: unknown"),
     ],
 )
 def test_bad_role_params_of_the_default_run_exit_2_before_anything_exists(run_dir, override, words):
@@ -49,6 +45,22 @@ def test_bad_role_params_of_the_default_run_exit_2_before_anything_exists(run_di
     assert "nav2" in res.stderr if "policy" in override else True  # the known names are listed
     assert list_segments(run_id) == []
     assert not (run_dir / run_id).exists()
+
+
+def test_a_missing_weights_file_exits_2_naming_its_key(tmp_path, run_dir):
+    from avsn.runtime.run_config import default_run_config_path
+
+    text = default_run_config_path().read_text()
+    old = "params: {detector: auto, model_period_s: 0.2, seed: 0}"
+    assert old in text
+    config = tmp_path / "run.yaml"
+    config.write_text(text.replace(old, "params: {detector: auto, weights: /nonexistent/attention.pt}"))
+    run_id = unique_run_id("val")
+    res = cli("supervisor", "start", "--config", str(config), "--run-id", run_id, "--duration", "5")
+    assert res.returncode == 2, res.stderr
+    words = "roles.attention_inference.params.weights: attention weights '/nonexistent/attention.pt'"
+    assert words in res.stderr, res.stderr
+    assert list_segments(run_id) == [] and not (run_dir / run_id).exists()
 
 
 def test_a_role_that_failed_makes_a_duration_run_exit_1(tmp_path, run_dir):

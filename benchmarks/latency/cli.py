@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from avsn.cli_help import HelpParser
+from avsn.runtime import semaphores
 from avsn.runtime.shm import list_segments, unlink_segment
 
 from . import __doc__ as latency_doc
@@ -76,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     with BusyLoad(args.load):
         _measure(args, results, specs, transports, payloads, sections, scale, run_id)
     results["load"]["after"] = load_average()
+    semaphores.forget()
     results["targets"] = targets(results)
     print(render(results))
     if args.markdown:

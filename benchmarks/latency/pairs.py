@@ -10,6 +10,8 @@ import time
 import msgpack
 import numpy as np
 
+from avsn.runtime import semaphores
+
 from .payloads import stats
 from .transport_blocks import BlocksEnd
 from .transport_iceoryx2 import Iceoryx2End
@@ -56,6 +58,7 @@ def run_pair(transport, size_name, spec, n, schedule, rate_hz, wait, run_id) -> 
     cfg = {"spec": spec, "nbytes": spec.payload_bytes, "run_id": run_id, "wait": wait}
     if transport == "queue":
         cfg["objs"] = (ctx.Queue(), ctx.Queue())
+        semaphores.record(*cfg["objs"])  # swept by the next run / avsn-supervisor clean if we are killed
     elif transport == "pipe":
         cfg["objs"] = ctx.Pipe()
     elif transport == "zmq":
