@@ -40,7 +40,7 @@ from .child import Child, tail_of
 from .cleanup import sweep_dead_runs, write_run_record
 from .layout import MAX_ROLES
 from .run_config import RunConfig
-from .run_summary import frame_summary
+from .run_summary import FrameCounter, failure_summary
 from .shm import list_segments, pid_alive
 from .states import ChildState, RoleState, RunState
 from .status_view import StatusView
@@ -49,10 +49,6 @@ from .validate import UsageError, validate_run
 log = logging.getLogger("avsn.supervisor")
 PENDING, RUNNING, BACKOFF, EXTERNAL, STOPPED, FAILED = ChildState
 POLL_S = 0.01
-
-
-def new_run_id() -> str:
-    return time.strftime("%Y%m%d-%H%M%S") + f"-{os.getpid() % 100000}"
 
 
 class Supervisor:
@@ -68,7 +64,7 @@ class Supervisor:
     ):
         self.config = config
         self.config_path = config_path
-        self.run_id = run_id or new_run_id()
+        self.run_id = run_id or time.strftime("%Y%m%d-%H%M%S") + f"-{os.getpid() % 100000}"
         self.except_roles = tuple(except_roles)
         self.duration_s = duration_s
         self.out = out if out is not None else sys.stdout
@@ -230,6 +226,7 @@ class Supervisor:
                 ],
             )
             t0 = self._t0 = time.monotonic()
+            self._frames = FrameCounter(self.blocks, self.children)
             next_show = t0 + (0.5 if self.live else 2.0)
             while self._stop_reason is None:
                 now = time.monotonic()
@@ -237,6 +234,7 @@ class Supervisor:
                     self._stop_reason = f"duration {self.duration_s:g} s reached"
                     break
                 self._watch(now)
+                self._frames.update(now)
                 if self._failure:
                     break
                 self._write_control()
@@ -262,14 +260,8 @@ class Supervisor:
             return 2
         if self.frames_line:
             print(f"avsn-supervisor: {self.frames_line}", file=self.out)
-        failed = [c for c in self.children if c.restarts or c.failures or c.state == FAILED]
-        if not self._failure and failed:
-            # restarted roles: the run went on, but it did not run as configured
-            self._failure = "; ".join(
-                f"role '{c.name}' failed {len(c.failures) or c.restarts} time(s) (last: {c.last_reason}); "
-                f"log: {c.log_path}"
-                for c in failed
-            )
+        # restarted roles: the run went on, but it did not run as configured
+        self._failure = self._failure or failure_summary(self.children)
         self._record_outcome("failed" if self._failure else "clean")
         if self._failure:
             print(f"avsn-supervisor: run {self.run_id} stopped ({self._stop_reason or 'failure'}), "
@@ -356,7 +348,8 @@ class Supervisor:
     def shutdown(self) -> None:
         """Stop roles in reverse order, then unlink every segment and the manifest."""
         if self.blocks and hasattr(self, "_t0"):
-            self.frames_line = frame_summary(self.blocks, self.children, time.monotonic() - self._t0)
+            self._frames.update()
+            self.frames_line = self._frames.line(time.monotonic() - self._t0)
         if "control" in self.blocks:
             self._stop_mask = 0
             self._write_control(run_state=RunState.STOPPING, force=True)

@@ -19,7 +19,7 @@ from .load import BusyLoad, load_average
 from .pairs import ENDS, available, merge, run_pair
 from .payloads import MiB, payload_specs
 from .report import markdown, render, targets
-from .stages import copy_cost, detection, pipeline
+from .stages import copy_cost, detection, idle_cpu, pipeline
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate-large", type=float, default=50.0, help="paced rate for payloads >= 1 MiB (Hz)")
     p.add_argument("-n", type=int, default=2000, help="pings per run for payloads < 1 MiB")
     p.add_argument("--n-large", type=int, default=200, help="pings per run for payloads >= 1 MiB")
-    p.add_argument("--sections", default="pairs,copy,detect", help="pairs,copy,detect,pipeline")
+    p.add_argument("--sections", default="pairs,copy,detect,idle", help="pairs,copy,detect,pipeline,idle")
     p.add_argument("--pipeline-config", help="run config for the pipeline section (default graph)")
     p.add_argument("--pipeline-seconds", type=float, default=5.0)
     p.add_argument("--rounds", type=int, default=1, help="repeat every run this often, interleaved")
@@ -130,6 +130,8 @@ def _measure(args, results, specs, transports, payloads, sections, scale, run_id
             results["detect"] = detection(max(2, 10 // scale), heartbeat_s=0.1)
         if "pipeline" in sections:
             results["pipeline"] = pipeline(args.pipeline_config, args.pipeline_seconds)
+        if "idle" in sections:
+            results["idle_cpu"] = idle_cpu(args.waits.split(","), 5.0 / scale, run_id)
     finally:
         for name in list_segments(run_id):
             unlink_segment(name)

@@ -173,6 +173,11 @@ def targets(results: dict) -> list[str]:
             f"fisheye_frame write+read / two np.copyto = {ratio:.2f} (target <= 1.5): "
             f"{'met' if ratio <= 1.5 else 'NOT met'}"
         )
+    if "idle_cpu" in results:
+        shares = ", ".join(f"{w} {100 * c:.1f} %" for w, c in results["idle_cpu"].items())
+        out.append(
+            f"an idle reader (nothing written, 20 ms wait slices) uses CPU: {shares} (target: ~0 with futex)"
+        )
     if "detect" in results:
         d = results["detect"]
         out.append(f"dead role noticed within {d['dead_max_ms']:.1f} ms (target <= 100 ms)")

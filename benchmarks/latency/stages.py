@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from avsn.runtime.block import Block
-from avsn.runtime.layout import layout_from_dict
+from avsn.runtime.layout import build_block_spec, layout_from_dict
 from avsn.runtime.shm import list_segments, unlink_segment
 
 from .payloads import fill, payload_specs, renamed, stats
@@ -224,3 +224,35 @@ def pipeline(config: str | None, seconds: float) -> dict:
 
 
 # ---------------------------------------------------------------------- report
+
+
+IDLE_READER = """
+import sys, time
+from avsn.runtime.block import Block
+from avsn.runtime.layout import build_block_spec
+spec = build_block_spec("idle", [("x", "uint8", (64,))], writer="bench", max_age_ms=1000)
+b = Block.attach(spec, sys.argv[1])
+cpu0, t0 = time.process_time(), time.monotonic()
+while time.monotonic() - t0 < float(sys.argv[3]):
+    b.wait_newer(0, 0.02, sys.argv[2])  # the role loop's slice: wake, look at control, wait again
+print((time.process_time() - cpu0) / (time.monotonic() - t0))
+b.close()
+"""
+
+
+def idle_cpu(waits: list[str], seconds: float, run_id: str) -> dict[str, float]:
+    """CPU share of a reader that waits on a block nobody writes, per wait mode (role-loop slices)."""
+    spec = build_block_spec("idle", [("x", "uint8", (64,))], writer="bench", max_age_ms=1000)
+    block = Block.create(spec, run_id)
+    out = {}
+    try:
+        for wait in waits:
+            res = subprocess.run(
+                [sys.executable, "-c", IDLE_READER, run_id, wait, str(seconds)],
+                capture_output=True, text=True, check=True, timeout=60 + seconds,
+            )  # fmt: skip
+            out[wait] = float(res.stdout.strip())
+    finally:
+        block.close()
+        block.unlink()
+    return out
