@@ -1,11 +1,12 @@
 """Does the attention model's forward pass leak, or fragment the heap? RSS and live Python memory.
 
 Runs the shipped attention model ``--runs`` times on fresh inputs (as the attention_inference
-role does every model period), in three arms in separate processes: glibc defaults; the runtime's
-role settings (``MALLOC_ARENA_MAX=2`` and ``malloc_trim(0)`` every ``--trim-every`` runs); and
-``torch.inference_mode`` on top. Each prints RSS (VmRSS) and the live Python/numpy memory that
-tracemalloc sees, every ``--every`` runs. A leak grows the live memory; fragmentation grows RSS
-with live memory flat, and comes back with ``malloc_trim``.
+role does every model period), in four arms, each in its own process: glibc defaults; the
+runtime's role settings step by step (``MALLOC_ARENA_MAX=2`` and ``malloc_trim(0)`` every
+``--trim-every`` runs; then a fixed ``MALLOC_MMAP_THRESHOLD_``, so that large temporaries are
+always mmapped and given back when freed); and ``torch.inference_mode`` on top. Each prints RSS
+(VmRSS) and the live Python/numpy memory that tracemalloc sees, every ``--every`` runs. A leak
+grows the live memory; fragmentation grows RSS with live memory flat.
 
     python -m avsn.benchmarks.attention_memory --runs 600
 """
@@ -21,7 +22,12 @@ import sys
 ARMS = {
     "glibc defaults": ({}, False, False),
     "arena max 2 + malloc_trim": ({"MALLOC_ARENA_MAX": "2"}, True, False),
-    "the same + inference_mode": ({"MALLOC_ARENA_MAX": "2"}, True, True),
+    "+ fixed mmap threshold": ({"MALLOC_ARENA_MAX": "2", "MALLOC_MMAP_THRESHOLD_": "131072"}, True, False),
+    "the same + inference_mode": (
+        {"MALLOC_ARENA_MAX": "2", "MALLOC_MMAP_THRESHOLD_": "131072"},
+        True,
+        True,
+    ),
 }
 
 
@@ -78,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         cmd = [sys.executable, "-m", "avsn.benchmarks.attention_memory", "--runs", str(args.runs),
                "--every", str(args.every), "--trim-every", str(args.trim_every),
                "--child", str(int(trim)), str(int(inf))]  # fmt: skip
-        env = {k: v for k, v in os.environ.items() if k != "MALLOC_ARENA_MAX"} | env
+        env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")} | env
         res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
         rows = json.loads(res.stdout.strip().splitlines()[-1])
         first, last = rows[0], rows[-1]

@@ -41,15 +41,31 @@ def proc_sample(pid: int) -> dict | None:
     return {"rss_mb": rss_kb / 1024, "fds": fds}
 
 
+def _fit_samples(pts: list[tuple[float, dict]], warmup_s: float) -> list[tuple[float, dict]]:
+    """The longest stretch of one process (a restart starts a new one), each after its warm-up."""
+    runs: list[list[tuple[float, dict]]] = []
+    for t, p in pts:
+        if not runs or runs[-1][0][1]["pid"] != p["pid"]:
+            runs.append([])
+        runs[-1].append((t, p))
+    kept = [
+        [(t, p) for t, p in r if t >= max(warmup_s, r[0][0] + (warmup_s if i else 0))]
+        for i, r in enumerate(runs)
+    ]
+    return max(kept, key=len) if kept else []
+
+
 def slopes(samples: list[dict], warmup_s: float) -> dict[str, dict]:
-    """Per role: least-squares slope of RSS and fds after the warm-up (per hour), and the spread."""
+    """Per role: least-squares slope of RSS and fds after the warm-up (per hour), over the longest
+    stretch of one process (a restarted role's new process gets its own warm-up)."""
     out: dict[str, dict] = {}
     names = sorted({n for s in samples for n in s["roles"]})
     for name in names:
-        pts = [(s["t_s"], s["roles"][name]) for s in samples if s["t_s"] >= warmup_s and name in s["roles"]]
-        pids = {p["pid"] for _, p in pts}
+        allpts = [(s["t_s"], s["roles"][name]) for s in samples if name in s["roles"]]
+        pids = {p["pid"] for _, p in allpts}
+        pts = _fit_samples(allpts, warmup_s)
         if len(pts) < 3:
-            out[name] = {"samples": len(pts)}
+            out[name] = {"samples": len(pts), "restarted": len(pids) > 1}
             continue
         t_h = np.array([t for t, _ in pts]) / 3600.0
         rss = np.array([p["rss_mb"] for _, p in pts])
@@ -87,7 +103,7 @@ def render(data: dict) -> str:
         if name.startswith("_"):
             continue
         if "rss_mb_per_h" not in r:
-            lines.append(f"{name:<22}{r['samples']:>5}  too few samples after the warm-up")
+            lines.append(f"{name:<22}{r['samples']:>5}  too few samples after the warm-up of one process")
             continue
         ok = r["rss_pct_per_h"] <= TARGET_PCT_PER_H and r["fds_last"] <= r["fds_first"] + 2
         verdict = ("ok" if ok else "GROWS") + (" (restarted)" if r["restarted"] else "")
@@ -102,6 +118,8 @@ def render(data: dict) -> str:
         lines.append(
             f"segments of the run: {g['first']} after the warm-up, {g['last']} at the end (max {g['max']})"
         )
+    if data.get("ended_early"):
+        lines.append(f"the run ended before its time: {data['ended_early']}")
     lines.append(f"target: no role grows by more than {TARGET_PCT_PER_H:g} %/h of its RSS after the warm-up")
     return "\n".join(lines)
 
@@ -130,7 +148,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--from-json", help="do not run: render an earlier --json file")
     args = p.parse_args(argv)
     if args.from_json:
-        print(render(json.loads(Path(args.from_json).read_text())))
+        data = json.loads(Path(args.from_json).read_text())
+        data["slopes"] = slopes(data["samples"], data["warmup_minutes"] * 60)
+        print(render(data))
         return 0
     run_id = f"soak-{os.getpid()}"
     cmd = [sys.executable, "-m", "avsn.runtime.cli", "supervisor", "start", "--no-live", "--run-id", run_id,
@@ -142,6 +162,11 @@ def main(argv: list[str] | None = None) -> int:
     data = {"command": " ".join(["avsn-bench-soak", *(argv if argv is not None else sys.argv[1:])]),
             "minutes": args.minutes, "warmup_minutes": args.warmup_minutes, "load_start": os.getloadavg()[0],
             "samples": []}  # fmt: skip
+
+    def _terminate(signum, frame):  # stop the run we started (its own session) before we go
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, _terminate)
     sup = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     control = None
     try:
@@ -179,6 +204,11 @@ def main(argv: list[str] | None = None) -> int:
         except subprocess.TimeoutExpired:
             os.killpg(sup.pid, signal.SIGKILL)
             sup.wait()
+    if sup.returncode not in (0, -signal.SIGTERM) and data.get("elapsed_min", 0) < args.minutes - 1:
+        tail = sup.stderr.read().decode(errors="replace").strip().splitlines()[-3:]
+        data["ended_early"] = f"supervisor exit {sup.returncode}: " + " / ".join(tail)
+        if args.json:
+            Path(args.json).write_text(json.dumps(data, indent=1))
     if "slopes" not in data:
         print(f"avsn-bench-soak: error: no samples; supervisor said: {sup.stderr.read().decode()[-2000:]}",
               file=sys.stderr)  # fmt: skip
