@@ -15,6 +15,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -167,7 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(128 + signum)
 
     signal.signal(signal.SIGTERM, _terminate)
-    sup = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    # a file, not a pipe: an hour of log lines must not block the run
+    err = tempfile.TemporaryFile()  # noqa: SIM115 (read and closed with the run)
+    sup = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
     control = None
     try:
         control, manifest = _attach_control(run_id, time.monotonic() + 120)
@@ -205,12 +208,14 @@ def main(argv: list[str] | None = None) -> int:
             os.killpg(sup.pid, signal.SIGKILL)
             sup.wait()
     if sup.returncode not in (0, -signal.SIGTERM) and data.get("elapsed_min", 0) < args.minutes - 1:
-        tail = sup.stderr.read().decode(errors="replace").strip().splitlines()[-3:]
+        err.seek(0)
+        tail = err.read().decode(errors="replace").strip().splitlines()[-3:]
         data["ended_early"] = f"supervisor exit {sup.returncode}: " + " / ".join(tail)
         if args.json:
             Path(args.json).write_text(json.dumps(data, indent=1))
     if "slopes" not in data:
-        print(f"avsn-bench-soak: error: no samples; supervisor said: {sup.stderr.read().decode()[-2000:]}",
+        err.seek(0)
+        print(f"avsn-bench-soak: error: no samples; supervisor said: {err.read().decode()[-2000:]}",
               file=sys.stderr)  # fmt: skip
         return 1
     print(render(data))
