@@ -257,6 +257,8 @@ class RoleLoop:
                 self.beat()
                 block.wait_newer(count, left, self.ctx.config.wait)
         finally:
+            if prev == RoleState.SETUP and self.state != prev:
+                self._set_state(prev)  # the status block says so: no heartbeat expected in setup
             self.state = prev
 
     # ---------------------------------------------------------------- inputs and steps
@@ -291,6 +293,8 @@ class RoleLoop:
             self.role.step(inputs)
         self._durations[self._n % self._durations.size] = time.perf_counter() - t0
         self._n += 1
+        if self.state == RoleState.SETUP:
+            self._set_state(RoleState.RUNNING)
         self.counters["steps"] += 1
         if time.monotonic() >= self._next_trim:  # fragmentation, not live objects, grows RSS
             memory.trim()
@@ -309,7 +313,8 @@ class RoleLoop:
             self._set_state(RoleState.SETUP)
             self.role.setup()
             self._resume_frame_counter()
-            self._set_state(RoleState.RUNNING)
+            # the state stays SETUP until the first step is done: a first step that builds a
+            # world or loads a model lazily runs under startup_timeout_s, not the heartbeat's
             with contextlib.suppress(StopRequested):
                 loop = self._mode()
                 while not self.stop_requested():
