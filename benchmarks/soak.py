@@ -3,8 +3,10 @@
 Starts ``avsn-supervisor start`` (the default run unless ``--config``) for ``--minutes``, samples
 every ``--interval-s`` each role process's RSS (``/proc/PID/status`` VmRSS), its open file
 descriptors (``/proc/PID/fd``) and the run's segments in /dev/shm, and reports for each role the
-slope of a least-squares line through the samples after ``--warmup-minutes``, in MB per hour and
-in percent of the role's RSS per hour (target: no role above 1 %/h). The samples are written to
+slope of a line through the samples after ``--warmup-minutes``, in MB per hour and
+in percent of the role's RSS per hour (target: no role above 1 %/h). The slope is Theil-Sen's
+(the median of the slopes between every two samples), so a sample that catches a model run's
+temporaries does not tilt it; the RSS range is reported beside it. The samples are written to
 ``--json`` after every sample, so a soak cut short still has its data; ``--from-json`` re-renders.
 """
 
@@ -42,6 +44,15 @@ def proc_sample(pid: int) -> dict | None:
     return {"rss_mb": rss_kb / 1024, "fds": fds}
 
 
+def theil_sen(t: np.ndarray, y: np.ndarray) -> float:
+    """The median of the slopes between every two samples: a line fit that a few samples taken
+    in the middle of a model run (its temporaries mapped, tens of MB for a moment) do not tilt."""
+    i, j = np.triu_indices(len(t), k=1)
+    dt = t[j] - t[i]
+    ok = dt > 0
+    return float(np.median((y[j] - y[i])[ok] / dt[ok])) if ok.any() else 0.0
+
+
 def _fit_samples(pts: list[tuple[float, dict]], warmup_s: float) -> list[tuple[float, dict]]:
     """The longest stretch of one process (a restart starts a new one), each after its warm-up."""
     runs: list[list[tuple[float, dict]]] = []
@@ -57,7 +68,7 @@ def _fit_samples(pts: list[tuple[float, dict]], warmup_s: float) -> list[tuple[f
 
 
 def slopes(samples: list[dict], warmup_s: float) -> dict[str, dict]:
-    """Per role: least-squares slope of RSS and fds after the warm-up (per hour), over the longest
+    """Per role: the slope (Theil-Sen, per hour) of RSS and fds after the warm-up, over the longest
     stretch of one process (a restarted role's new process gets its own warm-up)."""
     out: dict[str, dict] = {}
     names = sorted({n for s in samples for n in s["roles"]})
@@ -71,7 +82,7 @@ def slopes(samples: list[dict], warmup_s: float) -> dict[str, dict]:
         t_h = np.array([t for t, _ in pts]) / 3600.0
         rss = np.array([p["rss_mb"] for _, p in pts])
         fds = np.array([p["fds"] for _, p in pts], np.float64)
-        rss_slope = float(np.polyfit(t_h, rss, 1)[0])
+        rss_slope = theil_sen(t_h, rss)
         out[name] = {
             "samples": len(pts),
             "span_min": float((t_h[-1] - t_h[0]) * 60),
@@ -79,7 +90,9 @@ def slopes(samples: list[dict], warmup_s: float) -> dict[str, dict]:
             "rss_last_mb": float(rss[-1]),
             "rss_mb_per_h": rss_slope,
             "rss_pct_per_h": 100.0 * rss_slope / float(rss[0]),
-            "fds_per_h": float(np.polyfit(t_h, fds, 1)[0]),
+            "fds_per_h": theil_sen(t_h, fds),
+            "rss_min_mb": float(rss.min()),
+            "rss_max_mb": float(rss.max()),
             "fds_first": int(fds[0]),
             "fds_last": int(fds[-1]),
             "restarted": len(pids) > 1,
@@ -112,7 +125,7 @@ def render(data: dict) -> str:
             f"{name:<22}{r['samples']:>5}{r['span_min']:>9.1f}"
             f"{r['rss_first_mb']:>8.1f}->{r['rss_last_mb']:<6.1f}{r['rss_mb_per_h']:>8.2f}"
             f"{r['rss_pct_per_h']:>7.2f}{r['fds_first']:>5}->{r['fds_last']:<4}{r['fds_per_h']:>7.1f}"
-            f"  {verdict}"
+            f"  {verdict}; range {r['rss_min_mb']:.1f}-{r['rss_max_mb']:.1f} MB"
         )
     if "_segments" in s:
         g = s["_segments"]
