@@ -142,7 +142,7 @@ class RoleLoop:
     def _attach(self) -> None:
         layout, run_id, name = self.ctx.layout, self.ctx.run_id, self.ctx.config.name
         wiring = self.role.wiring
-        wiring.check(name, layout)  # WiringError before any block is touched
+        wiring.check(name, layout, self.role)  # WiringError before any block is touched
         self.status = Block.attach(layout.blocks[f"status_{name}"], run_id)
         self.control = Block.attach(layout.blocks["control"], run_id)
         role = self.role

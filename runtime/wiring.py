@@ -19,6 +19,12 @@ class WiringError(ValueError):
     """A role's wiring contradicts itself or the run's layout."""
 
 
+# the seven attributes a role set before Wiring existed
+OLD_ATTRIBUTES = frozenset(
+    {"inputs", "outputs", "required", "trigger", "latest_inputs", "answer", "clock_owner"}
+)
+
+
 @dataclasses.dataclass(frozen=True, init=False)
 class Wiring:
     """``inputs``: blocks read every step, in order (the step gets one outcome per name).
@@ -83,9 +89,14 @@ class Wiring:
             if self.answer is not None:
                 raise WiringError("a clock owner (answer set) must be a source: it cannot have a trigger")
 
-    def check(self, role: str, layout: Layout) -> None:
+    def check(self, role: str, layout: Layout, instance: object = None) -> None:
         """Every block this role names exists in ``layout``, and the layout says ``role`` writes
         each of its outputs. Raises :class:`WiringError` naming the role and the block."""
+        stale = sorted(set(vars(instance)) & OLD_ATTRIBUTES) if instance is not None else []
+        if stale:  # a role written for the old API would otherwise run with no inputs at all
+            raise WiringError(
+                f"role '{role}' sets self.{stale[0]}; declare self.wiring = Wiring(inputs=..., ...) instead"
+            )
         for kind, names in (
             ("input", self.inputs),
             ("output", self.outputs),

@@ -81,6 +81,7 @@ def _ctx(layout, name="relay"):
     [
         (Wiring(inputs=["frame", "nope"], trigger="frame", outputs=["copy"]), "input block 'nope' is not in"),
         (Wiring(inputs=["frame"], trigger="frame", outputs=["frame"]), "its writer is 'src'"),
+        (None, "role 'relay' sets self.trigger; declare self.wiring = Wiring("),
     ],
 )
 def test_wiring_that_does_not_fit_the_layout_fails_the_role_at_attach(wiring, words, caplog):
@@ -90,7 +91,9 @@ def test_wiring_that_does_not_fit_the_layout_fails_the_role_at_attach(wiring, wo
     try:
         ctx = _ctx(layout)
         ctx.run_id = run_id
-        role = _Relay(ctx, None, wiring)
+        role = _Relay(ctx, None, wiring or Wiring())
+        if wiring is None:  # a role written for the old API
+            role.trigger = "frame"
         with caplog.at_level(logging.ERROR):
             assert RoleLoop(role).run() == 1
         assert (
