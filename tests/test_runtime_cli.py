@@ -177,3 +177,14 @@ def test_no_command_prints_the_pybullet_banner():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert "pybullet build time" not in res.stdout + res.stderr
+
+
+def test_several_live_runs_without_run_id_exit_2(run_dir):
+    for run_id in ("one", "two"):  # manifests naming a live supervisor (this test's own pid)
+        (run_dir / run_id).mkdir(parents=True)
+        (run_dir / run_id / "manifest.json").write_text(
+            json.dumps({"run_id": run_id, "supervisor_pid": os.getpid()})
+        )
+    for command in ("status", "stop"):
+        res = cli("supervisor", command)
+        assert res.returncode == 2 and "several live runs (one, two); pick one with --run-id" in res.stderr
