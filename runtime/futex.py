@@ -29,20 +29,24 @@ class _Timespec(ctypes.Structure):
 
 
 def _load():
+    """Two handles on ``syscall`` (one per argument list, so that ctypes converts without guessing)."""
     nr = _SYS_FUTEX.get(platform.machine())
     if not sys.platform.startswith("linux") or nr is None:
-        return None, None
+        return None, None, None
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        fn = libc.syscall
+        wait_fn, wake_fn = libc["syscall"], libc["syscall"]  # [] makes a new function object each time
     except (OSError, AttributeError):
-        return None, None
-    fn.restype = ctypes.c_long
-    return fn, nr
+        return None, None, None
+    c = ctypes
+    wait_fn.argtypes = [c.c_long, c.c_void_p, c.c_int, c.c_uint32, c.POINTER(_Timespec), c.c_void_p, c.c_int]
+    wake_fn.argtypes = [c.c_long, c.c_void_p, c.c_int, c.c_int, c.c_void_p, c.c_void_p, c.c_int]
+    wait_fn.restype = wake_fn.restype = c.c_long
+    return wait_fn, wake_fn, nr
 
 
-_syscall, _NR = _load()
-AVAILABLE = _syscall is not None
+_wait, _wake, _NR = _load()
+AVAILABLE = _wait is not None
 
 
 def wait(addr: int, expected: int, timeout_s: float) -> bool:
@@ -52,15 +56,7 @@ def wait(addr: int, expected: int, timeout_s: float) -> bool:
     (SIGTERM to a role) ends the wait early; the caller re-checks its condition either way.
     """
     ts = _Timespec(int(timeout_s), int((timeout_s % 1.0) * 1e9))
-    r = _syscall(
-        ctypes.c_long(_NR),
-        ctypes.c_void_p(addr),
-        ctypes.c_int(FUTEX_WAIT),
-        ctypes.c_uint32(expected & 0xFFFFFFFF),
-        ctypes.byref(ts),
-        None,
-        ctypes.c_int(0),
-    )
+    r = _wait(_NR, addr, FUTEX_WAIT, expected & 0xFFFFFFFF, ts, None, 0)
     if r == 0:
         return True
     err = ctypes.get_errno()
@@ -73,15 +69,7 @@ def wait(addr: int, expected: int, timeout_s: float) -> bool:
 
 def wake(addr: int) -> int:
     """Wake every process sleeping on the u32 at ``addr``; returns how many were woken."""
-    r = _syscall(
-        ctypes.c_long(_NR),
-        ctypes.c_void_p(addr),
-        ctypes.c_int(FUTEX_WAKE),
-        ctypes.c_int(_INT_MAX),
-        None,
-        None,
-        ctypes.c_int(0),
-    )
+    r = _wake(_NR, addr, FUTEX_WAKE, _INT_MAX, None, None, 0)
     if r < 0:
         err = ctypes.get_errno()
         raise OSError(err, f"futex wake: {os.strerror(err)}")
