@@ -66,11 +66,11 @@ def _supervisor_parser() -> argparse.ArgumentParser:
     kw = dict(formatter_class=_Formatter, epilog=EXIT_CODES)
     s = sub.add_parser("start", help="start a run (default: the AVSN pipeline) and supervise it", **kw)
     s.add_argument("--config", help=f"run config YAML (None: {default_run_config_path().name}, packaged)")
-    s.add_argument("--run-id", help="run id (default: date-time-pid)")
-    s.add_argument("--duration", type=float, help="stop cleanly after this many seconds")
+    s.add_argument("--run-id", help="run id (None: date-time-pid)")
+    s.add_argument("--duration", type=float, help="stop cleanly after this many seconds (None: at Ctrl-C)")
     s.add_argument("--except", dest="except_roles", action="append", default=[], metavar="ROLE",
                    help="do not start ROLE (run it yourself with avsn-proc ROLE --run RUN_ID)")  # fmt: skip
-    s.add_argument("--clock", choices=["realtime", "lockstep"], help="override the config's clock")
+    s.add_argument("--clock", choices=["realtime", "lockstep"], help="override the config's clock (None: the config's)")
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a run-config key, e.g. --set lockstep_tick_limit=100")  # fmt: skip
     s.add_argument("--no-live", action="store_true", help="plain snapshots instead of the live table")
