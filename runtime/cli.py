@@ -70,7 +70,9 @@ def _supervisor_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, help="stop cleanly after this many seconds (None: at Ctrl-C)")
     s.add_argument("--except", dest="except_roles", action="append", default=[], metavar="ROLE",
                    help="do not start ROLE (run it yourself with avsn-proc ROLE --run RUN_ID)")  # fmt: skip
-    s.add_argument("--clock", choices=["realtime", "lockstep"], help="override the config's clock (None: the config's)")
+    s.add_argument(
+        "--clock", choices=["realtime", "lockstep"], help="override the config's clock (None: the config's)"
+    )
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a run-config key, e.g. --set lockstep_tick_limit=100")  # fmt: skip
     s.add_argument("--no-live", action="store_true", help="plain snapshots instead of the live table")
