@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from avsn.checkpoint import seed_everything
+from avsn.cli_help import HelpParser
 from avsn.config import ConfigError
 
 from .curriculum import CurriculumError, check_curriculum, load_curriculum
@@ -29,11 +30,7 @@ from .curriculum_run import STATE, CurriculumRunner
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="avsn-train curriculum",
-        description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
+    p = HelpParser(prog="avsn-train curriculum", description=__doc__.split("\n\n")[0])
     p.add_argument("--config", help="curriculum YAML file")
     p.add_argument("--logdir", help="run folder (resumed when it holds a checkpoint)")
     p.add_argument(

@@ -11,7 +11,6 @@ rerun with the same config resumes where it stopped.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import logging
@@ -24,6 +23,7 @@ import numpy as np
 from tqdm import tqdm
 
 from avsn.atomic import write_json_atomic
+from avsn.cli_help import HelpParser
 from avsn.config import from_dict, load_yaml, override, to_dict
 from avsn.perception.lut_bank import LutBank
 from avsn.perception.persondet.boxes import person_boxes
@@ -194,7 +194,7 @@ def generate(root: str | Path, cfg: DataConfig, command: str = "") -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="avsn-dataset detector", description=__doc__.split("\n\n")[0])
+    ap = HelpParser(prog="avsn-dataset detector", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="dataset directory (resumed if it exists)")
     ap.add_argument("--config", help="YAML file with DataConfig fields")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a field")

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from avsn.cli_help import HelpParser
 from avsn.registry import EPISODE_SOURCES
 
 from .backends import BACKENDS, UnitBackend
@@ -166,9 +167,7 @@ def _make_backend(ap: argparse.ArgumentParser, args: argparse.Namespace) -> Unit
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [eval] %(levelname)s %(message)s")
-    ap = argparse.ArgumentParser(
-        prog="avsn-eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    ap = HelpParser(prog="avsn-eval", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="run (or resume) an evaluation, then write the report")
     r.add_argument("--out", required=True, help="output folder (units/, manifest.json, tables, figures)")

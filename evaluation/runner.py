@@ -33,6 +33,7 @@ __all__ = ["EvalSettings", "Unit", "plan_units", "run", "run_unit", "unit_paths"
 
 if TYPE_CHECKING:
     from .backends import UnitBackend
+from avsn.runtime import semaphores
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +82,7 @@ def run(
     bar = tqdm(total=sum(u.steps for u in units), initial=done_steps, unit="step", disable=not progress,
                desc="avsn-eval", smoothing=0.05)  # fmt: skip
     results = []
+    semaphores.sweep()  # what a killed (killpg) evaluation of ours left in /dev/shm
     if not todo:
         bar.close()
         return results
@@ -98,4 +100,5 @@ def run(
             results.append(s)
             bar.set_postfix_str(f"{s['unit']} {s['sim_min_per_wall_min']:.1f} sim-min/wall-min")
     bar.close()
+    semaphores.forget()
     return results

@@ -7,6 +7,8 @@ import queue
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from avsn.runtime import semaphores
+
 from ..units import EvalSettings, Unit, _init_worker, _run_unit_star
 
 
@@ -33,6 +35,7 @@ class LocalBackend:
                 on_steps(n)
 
         with ctx.Pool(self.workers, initializer=_init_worker, initargs=(q,)) as pool:
+            semaphores.record(q, pool)  # named semaphores: swept by the next run if we are killed
             pending = pool.imap_unordered(_run_unit_star, [(u, settings) for u in units])
             remaining = len(units)
             while remaining:

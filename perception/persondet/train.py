@@ -10,7 +10,6 @@ holds parameters, optimizer state, random states and config, and a rerun resumes
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import logging
@@ -23,6 +22,7 @@ import torch
 from tqdm import tqdm
 
 from avsn.checkpoint import CheckpointFormatError, load_resume, save_atomic, stamp
+from avsn.cli_help import HelpParser
 from avsn.config import from_dict, load_yaml, override, to_dict
 
 from ..schedules import warmup_cosine
@@ -233,7 +233,7 @@ def train(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="avsn-train detector", description=__doc__.split("\n\n")[0])
+    ap = HelpParser(prog="avsn-train detector", description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--data",
         required=True,
