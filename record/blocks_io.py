@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-from avsn.runtime.block import Block, BlockError, Snapshot
+from avsn.runtime.block import Block, BlockError, Snapshot, Torn
 from avsn.runtime.layout import BlockSpec
 
 __all__ = [
@@ -45,7 +45,7 @@ def publish_count(block: Block) -> int:
 
 def latest_frame_id(block: Block) -> int | None:
     """The frame_id of the latest snapshot (header only, no copy), or None if never written."""
-    return block.latest_meta()[2] if block.publish_count else None
+    return block.latest_meta().frame_id if block.publish_count else None
 
 
 def _captured(name: str, snap: Snapshot) -> Captured:
@@ -56,7 +56,7 @@ def _captured(name: str, snap: Snapshot) -> Captured:
 def read_latest(block: Block) -> Captured | None:
     """The latest snapshot, or None when the block was never written or every retry was torn."""
     snap = block.read()
-    return None if snap is None else _captured(block.spec.name, snap)
+    return _captured(block.spec.name, snap) if snap.ok else None
 
 
 class Poller:
@@ -83,8 +83,10 @@ class Poller:
         if not self.has_new():
             return None
         snap = self.block.read()
-        if snap is None:  # torn on every retry: the writer lapped us; the next poll tries again
+        if isinstance(snap, Torn):  # torn on every retry: the writer lapped us; the next poll tries again
             self.torn += 1
+            return None
+        if not snap.ok:
             return None
         if snap.seq <= self.last_seq:
             return None

@@ -27,7 +27,9 @@ from collections.abc import Iterator
 
 from avsn.runtime import manifest as mf
 from avsn.runtime.layout import layout_from_dict
-from avsn.runtime.role import RUNNING, WAITING, Role
+from avsn.runtime.role import Role
+from avsn.runtime.states import RoleState
+from avsn.runtime.wiring import Wiring
 
 from .blocks_io import Captured, attach, read_latest, write_snapshot
 from .mcap_file import Recording
@@ -64,23 +66,25 @@ class ReplayRole(Role):
     def __init__(self, ctx, params: Params):
         super().__init__(ctx, params)
         name = ctx.config.name
-        self.outputs = [b for b, s in ctx.layout.blocks.items() if s.writer == name and b != f"status_{name}"]
-        if not self.outputs:
+        self.replayed = [
+            b for b, s in ctx.layout.blocks.items() if s.writer == name and b != f"status_{name}"
+        ]
+        if not self.replayed:
             raise ReplayError(f"replay role '{name}': the layout has no block written by '{name}'")
         if params.from_s < 0 or (params.to_s is not None and params.to_s <= params.from_s):
             raise ReplayError(f"replay: need 0 <= from_s < to_s, got {params.from_s}, {params.to_s}")
-        self.source = TRIGGER_BLOCK in self.outputs  # else frame_acquisition: it follows robot_state
+        self.source = TRIGGER_BLOCK in self.replayed  # else frame_acquisition: it follows robot_state
         if self.source:
-            if ANSWER_BLOCK in ctx.layout.blocks:
-                self.inputs = [ANSWER_BLOCK]
-                self.answer = ANSWER_BLOCK
-                self.clock_owner = True
+            if ANSWER_BLOCK in ctx.layout.blocks:  # the sim's part: the lockstep clock owner
+                self.wiring = Wiring(inputs=[ANSWER_BLOCK], outputs=self.replayed, answer=ANSWER_BLOCK)
             elif ctx.clock == "lockstep":
                 raise ReplayError("replay: the lockstep clock needs an r1_action writer (an rl role)")
+            else:
+                self.wiring = Wiring(outputs=self.replayed)
         else:
-            self.inputs = [TRIGGER_BLOCK]
-            self.required = {TRIGGER_BLOCK}
-            self.trigger = TRIGGER_BLOCK
+            self.wiring = Wiring(
+                inputs=[TRIGGER_BLOCK], outputs=self.replayed, required=[TRIGGER_BLOCK], trigger=TRIGGER_BLOCK
+            )
         self.frames_published = 0
         self._queue: queue.Queue = queue.Queue(maxsize=max(1, params.prefetch))
         self._pending: list[Captured] | None = None
@@ -90,14 +94,14 @@ class ReplayRole(Role):
         rec = Recording(self.params.path)
         info = rec.run_info()
         recorded = set(info["blocks"])
-        missing = [b for b in self.outputs if b not in recorded]
+        missing = [b for b in self.replayed if b not in recorded]
         if missing:
             raise ReplayError(
                 f"replay: {self.params.path} has no exact channel for {', '.join(missing)} "
                 f"(record it with --record-blocks)"
             )
         recorded_layout = layout_from_dict(info["layout"], source=f"{self.params.path} (avsn.run)")
-        for b in self.outputs:  # the recorded declaration must be the one this run uses
+        for b in self.replayed:  # the recorded declaration must be the one this run uses
             if recorded_layout.blocks[b].layout_hash != self.ctx.layout.blocks[b].layout_hash:
                 raise ReplayError(
                     f"replay: block '{b}' in {self.params.path} was recorded with another declaration "
@@ -107,7 +111,7 @@ class ReplayRole(Role):
         start = self.first + int(self.params.from_s * 1e9)
         end = None if self.params.to_s is None else self.first + int(self.params.to_s * 1e9)
         offset = info["wall_offset_ns"]
-        snaps = rec.snapshots(self.outputs, start + offset, None if end is None else end + offset)
+        snaps = rec.snapshots(self.replayed, start + offset, None if end is None else end + offset)
         self._thread = threading.Thread(target=self._read_ahead, args=(frame_groups(snaps),), daemon=True)
         self._thread.start()
         self._peek()
@@ -134,7 +138,10 @@ class ReplayRole(Role):
             while handles and time.monotonic() < deadline:
                 for n, h in list(handles.items()):
                     snap = read_latest(h)
-                    if snap is not None and int(snap.fields["state"]) in (RUNNING, WAITING):
+                    if snap is not None and int(snap.fields["state"]) in (
+                        RoleState.RUNNING,
+                        RoleState.WAITING,
+                    ):
                         handles.pop(n).close()
                 time.sleep(0.05)
             if handles:
@@ -144,9 +151,9 @@ class ReplayRole(Role):
                 h.close()
 
     def _first_capture_ns(self, rec: Recording) -> int:
-        for s in rec.snapshots(self.outputs):
+        for s in rec.snapshots(self.replayed):
             return s.capture_ns
-        raise ReplayError(f"replay: {self.params.path} has no snapshot of {', '.join(self.outputs)}")
+        raise ReplayError(f"replay: {self.params.path} has no snapshot of {', '.join(self.replayed)}")
 
     def _read_ahead(self, groups) -> None:
         try:
