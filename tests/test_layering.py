@@ -10,7 +10,8 @@ still ties two parts together). A module may import its own part and any layer b
     3 envs         avsn.envs (composes the parts); avsn.record (recording and replay roles);
                    avsn.cluster (the Ray session, avsn-sweep)
     4 evaluation   avsn.evaluation; avsn.web (the live view: draws with record's views)
-    5 commands     avsn.train_cli, avsn.dataset_cli, avsn.parts_cli
+    5 commands     avsn.train_cli, avsn.dataset_cli, avsn.parts_cli; avsn.benchmarks (measures
+                   everything below it, imported by nothing)
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 RANKS = {"bottom": 0, "runtime": 1, "sim": 2, "perception": 2, "agent": 2, "envs": 3, "record": 3,
-         "cluster": 3, "web": 4, "evaluation": 4, "commands": 5}  # fmt: skip
+         "cluster": 3, "web": 4, "evaluation": 4, "benchmarks": 5, "commands": 5}  # fmt: skip
 COMMANDS = {"avsn.train_cli", "avsn.dataset_cli", "avsn.parts_cli"}
 NO_HEAVY_IMPORTS = {"runtime": ("torch", "pybullet")}
 
