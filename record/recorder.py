@@ -28,6 +28,7 @@ from pathlib import Path
 
 from avsn.runtime import manifest as mf
 from avsn.runtime.role import Role
+from avsn.runtime.wiring import Wiring
 
 from .blocks_io import Poller, attach, read_latest
 from .foxglove_msgs import viewer_messages
@@ -37,6 +38,11 @@ from .mcap_file import COMPRESSION, RecordingWriter
 DEFAULT_BLOCKS = ("camera_raw", "robot_state", "lidar_scan", "world_truth",
                   "r1_observation", "r1_action", "attention_heatmap")  # fmt: skip
 _STOP = object()
+
+
+# the last block of a lockstep frame: rl's answer (then the sim renders the next frame, which gives
+# the recorder the render's time to copy every block of this one); else the sim's last write
+LOCKSTEP_TRIGGERS = ("r1_action", "world_truth")
 
 
 class RecorderError(ValueError):
@@ -68,6 +74,12 @@ class RecorderRole(Role):
             self.record_blocks = list(params.blocks)
         else:
             self.record_blocks = [b for b in DEFAULT_BLOCKS if b in blocks]
+        trigger = next((b for b in LOCKSTEP_TRIGGERS if b in self.record_blocks), None)
+        if ctx.clock == "lockstep" and trigger is not None:
+            # lockstep runs as fast as its stages: a fixed poll rate can fall behind a fast frame
+            # loop, so step once per frame, woken by the frame's last write (the futex), and read
+            # every block then; the recorder still never holds a writer back
+            self.wiring = Wiring(inputs=[trigger], trigger=trigger)
         self.pollers: list[Poller] = []
         self.queue_dropped = 0
         self._queue: queue.SimpleQueue = queue.SimpleQueue()

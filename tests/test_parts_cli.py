@@ -10,7 +10,7 @@ def test_usage_lists_the_parts_and_unknown_parts_exit_2(capsys):
     assert "{attention, detector}" in capsys.readouterr().out
     assert avsn_train(["nope"]) == 2
     err = capsys.readouterr().err
-    assert "unknown part 'nope'" in err and "agent, attention, detector" in err
+    assert "unknown part 'nope'" in err and "agent, attention, curriculum, detector" in err
 
 
 def test_each_part_has_a_main():
