@@ -20,6 +20,17 @@ from avsn.runtime.shm import list_segments, unlink_segment
 from .payloads import fill, payload_specs, renamed, stats
 
 
+def stop_run(sup: subprocess.Popen, run_id: str) -> None:
+    """Stop a benchmark's supervisor (SIGTERM, then kill after 20 s) and unlink what it left."""
+    sup.send_signal(signal.SIGTERM)
+    try:
+        sup.wait(20)
+    except subprocess.TimeoutExpired:
+        sup.kill()
+    for name in list_segments(run_id):
+        unlink_segment(name)
+
+
 def copy_cost(reps: int, run_id: str) -> dict:
     """fisheye_frame: Block.write + Block.read(out=) against two np.copyto of the same bytes."""
     spec = payload_specs()["fisheye_frame"]
@@ -140,13 +151,7 @@ def detection(trials: int, heartbeat_s: float) -> dict:
     finally:
         if control is not None:
             control.close()
-        sup.send_signal(signal.SIGTERM)
-        try:
-            sup.wait(20)
-        except subprocess.TimeoutExpired:
-            sup.kill()
-        for name in list_segments(run_id):
-            unlink_segment(name)
+        stop_run(sup, run_id)
         shutil.rmtree(tmp, ignore_errors=True)
         if old_run_dir is None:
             os.environ.pop("AVSN_RUN_DIR", None)
@@ -162,7 +167,6 @@ def detection(trials: int, heartbeat_s: float) -> dict:
 # ---------------------------------------------------------------------- pipeline stages
 def pipeline(config: str | None, seconds: float) -> dict:
     """Run a graph under the supervisor and sample every block: publish_ns - capture_ns per stage."""
-    import signal
 
     from avsn.runtime.manifest import read_manifest
 
@@ -211,13 +215,7 @@ def pipeline(config: str | None, seconds: float) -> dict:
     finally:
         for b in blocks.values():
             b.close()
-        sup.send_signal(signal.SIGTERM)
-        try:
-            sup.wait(20)
-        except subprocess.TimeoutExpired:
-            sup.kill()
-        for name in list_segments(run_id):
-            unlink_segment(name)
+        stop_run(sup, run_id)
     # rate_hz: valid publications per second, as sampled (a block published faster than the
     # 0.5 ms sampling loop would be undercounted; the pipeline's blocks run at 5-10 Hz)
     return {n: {"samples": len(v), "rate_hz": valid[n] / elapsed, **stats(v)} for n, v in samples.items()}
