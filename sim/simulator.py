@@ -132,6 +132,7 @@ class Simulator:
         self._episode += 1
         self.goals_reached = 0
         self.time_s = 0.0
+        self.steps_since_reset = 0  # the training episode's length: goal-timeout respawns do not reset it
         self._spawn()
         return self._observe(self._zero_reward(), self.default_windows, self.default_fisheye)
 
@@ -229,6 +230,7 @@ class Simulator:
         self.rover.step(float(linear_mps), float(angular_radps), period, ep.physics_hz)
         self.time_s += period
         self.step_in_episode += 1
+        self.steps_since_reset += 1
 
         prev = self.goal_dist
         dist, heading = self._goal_geometry()
@@ -247,7 +249,9 @@ class Simulator:
             timed_out = True
             self._episode += 1
             self._spawn()
-        truncated = ep.mode == "train" and ep.max_steps is not None and self.step_in_episode >= ep.max_steps
+        # a training episode is max_steps control steps from reset(), whatever respawns happen in it
+        # (counting from the last respawn, an agent that keeps timing out would never be truncated)
+        truncated = ep.mode == "train" and ep.max_steps is not None and self.steps_since_reset >= ep.max_steps
         self._sync_scene()
         out = self._observe(
             reward,

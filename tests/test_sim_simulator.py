@@ -68,6 +68,16 @@ def test_training_episodes_truncate():
     assert EpisodeConfig().max_steps == 6000 and EpisodeConfig().goal_timeout_s == 207.0
 
 
+def test_goal_timeouts_do_not_postpone_the_truncation_of_a_training_episode():
+    # a timeout every 3 steps (0.3 s at 10 Hz) respawns the rover; the episode still ends at step 8
+    cfg = SimConfig(episode=EpisodeConfig(max_steps=8, goal_timeout_s=0.3))
+    with Simulator(flat_world(pedestrians=0), cfg, windows=()) as sim:
+        sim.reset(0)
+        steps = [sim.step(0.0, 0.0) for _ in range(8)]
+        assert sum(s.timed_out for s in steps) == 2
+        assert [s.truncated for s in steps] == [False] * 7 + [True]
+
+
 def test_closest_distances_match_pybullet_closest_points():
     with Simulator(flat_world(pedestrians=3), windows=()) as sim:
         sim.reset(1)
