@@ -20,6 +20,7 @@ import time
 from avsn.config import ConfigError, from_dict, override
 
 from . import manifest as mf
+from . import sched
 from .layout import LayoutError, layout_from_dict
 from .registry import RoleKindError, resolve_role_class
 from .run_config import RoleConfig, RunConfig, default_run_config_path, load_run_config
@@ -320,11 +321,18 @@ def proc_main(argv: list[str] | None = None) -> int:
         return done(_fail("avsn-proc", str(e)))
     _setup_logging(args.role, logging.DEBUG if args.verbose else logging.INFO)
     log = logging.getLogger(f"avsn.role.{args.role}")
+    try:  # before the role exists: the threads its setup starts (torch's) inherit the policy
+        sched.apply(role_cfg.scheduling)
+    except sched.SchedulingError as e:
+        return done(_fail("avsn-proc", f"role '{args.role}': {e.strerror}", 1))
     ctx = RoleContext(args.run, role_cfg, entry["index"], layout, config.clock, log)
     role = cls(ctx, params)
     watch_pid = supervisor_pid if args.supervised else int(m["supervisor_pid"])
     loop = RoleLoop(role, supervisor_pid=watch_pid, is_parent=args.supervised)
-    log.info("role %s (%s) starting in run %s, pid %d", args.role, role_cfg.kind, args.run, os.getpid())
+    log.info(
+        "role %s (%s) starting in run %s, pid %d, scheduling %s",
+        *(args.role, role_cfg.kind, args.run, os.getpid(), sched.current()),
+    )
     code = loop.run()
     if code == EXIT_SUPERVISOR_GONE:
         log.error(

@@ -14,6 +14,8 @@ from typing import Any, Literal
 
 from avsn.config import ConfigError, load_yaml
 
+from .sched import Scheduling
+
 
 @dataclasses.dataclass(frozen=True)
 class RestartPolicy:
@@ -43,8 +45,14 @@ class RoleConfig:
     # how the role waits for an input: futex (sleep in the kernel until the write), or poll
     # (spin, yield, sleep: 50 us naps), e.g. for a baseline measurement
     wait: Literal["futex", "spin", "yield", "sleep"] = "futex"
+    # how the kernel schedules the process (runtime/sched.py): fair (default, no privilege
+    # needed), nice (a lower nice value) or fifo (SCHED_FIFO: preempts fair processes when woken)
+    scheduling: Scheduling = dataclasses.field(default_factory=Scheduling)
 
     def __post_init__(self):
+        if self.scheduling.policy == "fifo" and self.wait == "spin":
+            # a spinning FIFO process never lets a fair one run on its core (until RT throttling)
+            raise ValueError(f"role '{self.name}': scheduling.policy fifo with wait spin would hog a core")
         if self.expected_hz is not None and self.expected_hz <= 0:
             raise ValueError(f"role '{self.name}': expected_hz must be > 0, got {self.expected_hz}")
         if self.rate_hz <= 0:

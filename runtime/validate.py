@@ -2,7 +2,8 @@
 
 The run id, ``--except`` names, the layout with the run's extra blocks and a status block per
 role, every role kind, its typed params, and each role class's own ``validate_params`` (policy,
-world, detector and depth names, files that must exist). Any mistake is a :class:`UsageError`
+world, detector and depth names, files that must exist), and that this process may give each
+role the scheduling policy it asks for (runtime/sched.py). Any mistake is a :class:`UsageError`
 naming the input (``roles.rl.params.policy: unknown policy 'nav3' (known: ...)``); the command
 exits 2 with nothing in /dev/shm and no run directory.
 """
@@ -14,6 +15,7 @@ from typing import Any
 from avsn.config import ConfigError, from_dict
 
 from . import manifest as mf
+from . import sched
 from .layout import MAX_ROLES, Layout, LayoutError, load_layout
 from .params_check import RoleParamsError
 from .registry import RoleKindError, resolve_role_class
@@ -62,6 +64,9 @@ def validate_run(
             cls.validate_params(role_params[r.name])
         except RoleParamsError as e:
             raise UsageError(f"roles.{r.name}.params.{e.key}: {e.message}") from e
+        problem = sched.permission_problem(r.scheduling)
+        if problem:
+            raise UsageError(f"roles.{r.name}.scheduling.policy: {problem}")
         for key in ("input", "output", "answer", "feedback"):
             block = getattr(role_params[r.name], key, None)
             if isinstance(block, str) and block not in layout.blocks:

@@ -55,9 +55,9 @@ def test_unknown_transport_is_a_usage_error(capsys):
     assert "carrier_pigeon" in capsys.readouterr().err
 
 
-def _row(transport, wait, p50, p99):
+def _row(transport, wait, p50, p99, **extra):
     return {"transport": transport, "payload": "r1_observation", "schedule": "paced", "wait": wait,
-            "one_way_us": {"p50": p50, "p99": p99}, "receiver_cpu": 0.02}  # fmt: skip
+            "one_way_us": {"p50": p50, "p99": p99}, "receiver_cpu": 0.02, **extra}  # fmt: skip
 
 
 def test_summary_says_under_which_load_it_was_measured():
@@ -66,8 +66,32 @@ def test_summary_says_under_which_load_it_was_measured():
     lines = report.targets(loaded)
     assert lines[0].startswith("load: average 4.0 at start, 6.0 at end, on 2 cpus")
     assert "BUSY before the run" in lines[0] and "only ratios between rows of this run" in lines[0]
-    assert "blocks p50 100 us vs Queue 300 us" in lines[1] and "met; blocks p99 1500 us" in lines[1]
+    assert "[futex, fair]: blocks p50 100 us vs Queue [fair] 300 us" in lines[1]
+    assert "met; blocks p99 1500 us" in lines[1]
     quiet = {"pairs": rows, "load": {"cpus": 2, "before": 0.2, "after": 0.3, "busy_processes": 0}}
     lines = report.targets(quiet)
     assert "quiet before the run" in lines[0]
     assert "Queue / blocks p50 = 300 / 100 us = 3.0x (quiet-machine target >= 10x): NOT met" in lines[1]
+
+
+def test_summary_compares_each_scheduling_policy_with_queue_under_the_same_or_the_fair_one():
+    rows = [
+        _row("queue", "blocking", 300.0, 4000.0),  # rows of a JSON written before --scheds: fair
+        _row("queue", "blocking", 200.0, 900.0, scheduling="nice -5"),
+        _row("blocks", "futex", 100.0, 4000.0, scheduling="fair"),
+        _row("blocks", "futex", 250.0, 1900.0, scheduling="nice -5"),
+        _row("blocks", "futex", 120.0, 400.0, scheduling="fifo 10"),
+    ]
+    load = {"cpus": 2, "before": 1.5, "after": 2.0, "busy_processes": 4}
+    lines = [ln for ln in report.targets({"pairs": rows, "load": load}) if "p99" in ln]
+    assert lines == [
+        "r1_observation paced one-way [futex, fair]: blocks p50 100 us vs Queue [fair] 300 us (under load, "
+        "target: below Queue's): met; blocks p99 4000 us (target < 2000 us): NOT met",
+        "r1_observation paced one-way [futex, fifo 10]: blocks p50 120 us vs Queue [fair] 300 us (under "
+        "load, target: below Queue's): met; blocks p99 400 us (target < 2000 us): met",
+        "r1_observation paced one-way [futex, nice -5]: blocks p50 250 us vs Queue [nice -5] 200 us (under "
+        "load, target: below Queue's): NOT met; blocks p99 1900 us (target < 2000 us): met",
+    ]
+    pairs = [dict(r, bytes=1, n=1, rate_hz=500, rtt_us={}) for r in rows]
+    table = report.render({"machine": "m", "pairs": pairs, "skipped": {}})
+    assert "fifo 10" in table and "SCHED" in table

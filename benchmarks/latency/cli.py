@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from avsn.cli_help import HelpParser
-from avsn.runtime import semaphores
+from avsn.runtime import sched, semaphores
 from avsn.runtime.shm import list_segments, unlink_segment
 
 from . import __doc__ as latency_doc
 from .load import BusyLoad, load_average
-from .pairs import ENDS, available, merge, run_pair
+from .pairs import ENDS, available, merge, parse_scheduling, run_pair
 from .payloads import MiB, payload_specs
 from .report import markdown, render, targets
 from .stages import copy_cost, detection, idle_cpu, pipeline
@@ -34,6 +34,13 @@ def main(argv: list[str] | None = None) -> int:
         "--waits",
         default="futex",
         help="comma list of how blocks wait (futex,spin,yield,sleep; iceoryx2: spin,yield,sleep)",
+    )
+    p.add_argument(
+        "--scheds",
+        default="fair",
+        help="comma list of how the receiver is scheduled: fair, nice[:NICE] (-5), fifo[:PRIO] (10); the "
+        "sender and the --load processes stay fair (runtime/sched.py; nice and fifo need CAP_SYS_NICE "
+        "or raised RLIMIT_NICE / RLIMIT_RTPRIO)",
     )
     p.add_argument("--rate", type=float, default=500.0, help="paced rate for payloads < 1 MiB (Hz)")
     p.add_argument("--rate-large", type=float, default=50.0, help="paced rate for payloads >= 1 MiB (Hz)")
@@ -64,6 +71,17 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         print(f"avsn-bench-latency: error: unknown transport or payload '{bad[0]}'", file=sys.stderr)
         return 2
+    try:
+        scheds = [parse_scheduling(x) for x in args.scheds.split(",") if x]
+    except ValueError as e:
+        print(f"avsn-bench-latency: error: --scheds: {e}", file=sys.stderr)
+        return 2
+    for s in scheds:
+        problem = sched.permission_problem(s)
+        if problem:
+            print(f"avsn-bench-latency: error: --scheds {s.describe()}: {problem}", file=sys.stderr)
+            return 2
+    args.scheds = scheds
     scale = 10 if args.quick else 1
     run_id = f"bench{os.getpid()}"
     results = {
@@ -104,9 +122,9 @@ def _measure(args, results, specs, transports, payloads, sections, scale, run_id
                 if t == "iceoryx2":  # its binding has no futex wait: poll as the fastest asked-for mode
                     waits = [w for w in waits if w != "futex"] or ["yield"]
                 for size in payloads:
-                    for sched in args.schedules.split(","):
+                    for schedule in args.schedules.split(","):
                         for wait in waits:
-                            todo.append((t, size, sched, wait))
+                            todo.extend((t, size, schedule, wait, policy) for policy in args.scheds)
             try:
                 from tqdm import tqdm
 
@@ -117,12 +135,12 @@ def _measure(args, results, specs, transports, payloads, sections, scale, run_id
             # machine conditions (this box is shared); samples of all rounds are pooled
             done: dict[tuple, list[dict]] = {key: [] for key in todo}
             for key in todo_iter:
-                t, size, sched, wait = key
+                t, size, schedule, wait, policy = key
                 spec = specs[size]
                 large = spec.payload_bytes >= MiB
                 n = max(20, (args.n_large if large else args.n) // scale)
                 rate = args.rate_large if large else args.rate
-                done[key].append(run_pair(t, size, spec, n, sched, rate, wait, run_id))
+                done[key].append(run_pair(t, size, spec, n, schedule, rate, wait, run_id, policy))
             results["pairs"] = [merge(v) for v in done.values()]
         if "copy" in sections:
             results["copy"] = copy_cost(max(20, 300 // scale), run_id)

@@ -1,4 +1,5 @@
-"""One sender and one receiver process per transport, payload, schedule and wait: the measurements."""
+"""One sender and one receiver process per transport, payload, schedule, wait and scheduling policy:
+the measurements."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import time
 import msgpack
 import numpy as np
 
-from avsn.runtime import semaphores
+from avsn.runtime import sched, semaphores
 
 from .payloads import stats
 from .transport_blocks import BlocksEnd
@@ -36,6 +37,7 @@ def available(name: str) -> str | None:
 # ---------------------------------------------------------------------- the two processes
 def _pong_main(transport, cfg, ctrl):
     """Side B: receive, stamp t1 (copy done), echo. Reports one-way latencies and CPU use."""
+    sched.apply(cfg["scheduling"])  # before the first receive; the sender and the load stay fair
     end = ENDS[transport](cfg, "B")
     ctrl.send_bytes(b"ready")
     one_way = []
@@ -53,9 +55,40 @@ def _pong_main(transport, cfg, ctrl):
     ctrl.send_bytes(msgpack.packb(report))
 
 
-def run_pair(transport, size_name, spec, n, schedule, rate_hz, wait, run_id) -> dict:
+def parse_scheduling(text: str) -> sched.Scheduling:
+    """``fair``, ``nice`` (-5), ``nice:-10``, ``fifo`` (priority 10) or ``fifo:20``; ValueError otherwise."""
+    policy, _, arg = text.partition(":")
+    if policy not in ("fair", "nice", "fifo") or (arg and policy == "fair"):
+        raise ValueError(f"expected fair, nice[:NICE] or fifo[:PRIORITY], got {text!r}")
+    try:
+        value = int(arg) if arg else None
+    except ValueError:
+        raise ValueError(f"expected an integer after '{policy}:', got {arg!r}") from None
+    if policy == "nice":
+        return sched.Scheduling("nice", nice=-5 if value is None else value)
+    if policy == "fifo":
+        return sched.Scheduling("fifo", fifo_priority=10 if value is None else value)
+    return sched.FAIR
+
+
+def run_pair(transport, size_name, spec, n, schedule, rate_hz, wait, run_id, scheduling=sched.FAIR) -> dict:
+    """One sender (this process, fair) and one receiver under ``scheduling``, as in a pipeline whose
+    latency-critical readers (fusion, rl) ask for a policy while the writers stay fair."""
+    cfg = {
+        "spec": spec,
+        "nbytes": spec.payload_bytes,
+        "run_id": run_id,
+        "wait": wait,
+        "scheduling": scheduling,
+    }
+    out = _pair(transport, size_name, spec, n, schedule, rate_hz, cfg)
+    out["scheduling"] = scheduling.describe()
+    return out
+
+
+def _pair(transport, size_name, spec, n, schedule, rate_hz, cfg) -> dict:
     ctx = mp.get_context("spawn")
-    cfg = {"spec": spec, "nbytes": spec.payload_bytes, "run_id": run_id, "wait": wait}
+    wait = cfg["wait"]
     if transport == "queue":
         cfg["objs"] = (ctx.Queue(), ctx.Queue())
         semaphores.record(*cfg["objs"])  # swept by the next run / avsn-supervisor clean if we are killed

@@ -11,7 +11,7 @@ def _fmt(d: dict, key: str) -> str:
 def render(results: dict) -> str:
     lines = [f"avsn-bench-latency  {results['machine']}", ""]
     lines.append(
-        f"{'TRANSPORT':<10}{'PAYLOAD':<16}{'BYTES':>9} {'SCHEDULE':<13}{'WAIT':<9}{'N':>6}"
+        f"{'TRANSPORT':<10}{'PAYLOAD':<16}{'BYTES':>9} {'SCHEDULE':<13}{'WAIT':<9}{'SCHED':<9}{'N':>6}"
         f"{'1W_P50':>9}{'1W_P99':>9}{'1W_P999':>9}{'1W_MAX':>9}{'RTT_P50':>9}{'RTT_P99':>9}{'RTT_MAX':>9}{'CPU_B':>7}"
     )
     for r in results["pairs"]:
@@ -19,11 +19,15 @@ def render(results: dict) -> str:
         ow, rt = r["one_way_us"], r["rtt_us"]
         cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
         lines.append(
-            f"{r['transport']:<10}{r['payload']:<16}{r['bytes']:>9} {sched:<13}{r['wait']:<9}{r['n']:>6}"
+            f"{r['transport']:<10}{r['payload']:<16}{r['bytes']:>9} {sched:<13}{r['wait']:<9}{_policy(r):<9}"
+            f"{r['n']:>6}"
             f"{_fmt(ow, 'p50'):>9}{_fmt(ow, 'p99'):>9}{_fmt(ow, 'p99.9'):>9}{_fmt(ow, 'max'):>9}"
             f"{_fmt(rt, 'p50'):>9}{_fmt(rt, 'p99'):>9}{_fmt(rt, 'max'):>9}{cpu:>7}"
         )
-    lines.append("(microseconds; 1W = one-way capture -> receiver's copy done; CPU_B = receiver CPU / wall)")
+    lines.append(
+        "(microseconds; 1W = one-way capture -> receiver's copy done; CPU_B = receiver CPU / wall; "
+        "SCHED = how the receiver was scheduled, runtime/sched.py)"
+    )
     for name, why in results["skipped"].items():
         lines.append(f"skipped {name}: {why}")
     if "copy" in results:
@@ -66,16 +70,17 @@ def markdown(results: dict) -> str:
     lines = [
         f"Machine: {results['machine']}. Command: `{results['command']}`",
         "",
-        "| transport | payload | bytes | schedule | wait | n | 1-way p50 | p99 | p99.9 | max "
+        "| transport | payload | bytes | schedule | wait | scheduling | n | 1-way p50 | p99 | p99.9 | max "
         "| RTT p50 | p99 | max | receiver CPU |",
-        "|---|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results["pairs"]:
         sched = r["schedule"] + (f" @ {r['rate_hz']:g} Hz" if r["rate_hz"] else "")
         ow, rt = r["one_way_us"], r["rtt_us"]
         cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
         lines.append(
-            f"| {r['transport']} | {r['payload']} | {r['bytes']} | {sched} | {r['wait']} | {r['n']} "
+            f"| {r['transport']} | {r['payload']} | {r['bytes']} | {sched} | {r['wait']} | {_policy(r)} "
+            f"| {r['n']} "
             f"| {_fmt(ow, 'p50')} | {_fmt(ow, 'p99')} | {_fmt(ow, 'p99.9')} | {_fmt(ow, 'max')} "
             f"| {_fmt(rt, 'p50')} | {_fmt(rt, 'p99')} | {_fmt(rt, 'max')} | {cpu} |"
         )
@@ -104,11 +109,25 @@ def markdown(results: dict) -> str:
     return "\n".join(lines)
 
 
-def _pair(results: dict, transport: str, payload: str, wait: str | None = None, schedule: str = "paced"):
+def _policy(r: dict) -> str:
+    return r.get("scheduling", "fair")  # results written before --scheds existed ran fair
+
+
+def _pair(
+    results: dict,
+    transport: str,
+    payload: str,
+    wait: str | None = None,
+    schedule: str = "paced",
+    policy: str = "fair",
+):
     for r in results["pairs"]:
-        if (r["transport"], r["payload"], r["schedule"]) == (transport, payload, schedule) and (
-            wait is None or r["wait"] == wait
-        ):
+        if (r["transport"], r["payload"], r["schedule"], _policy(r)) == (
+            transport,
+            payload,
+            schedule,
+            policy,
+        ) and (wait is None or r["wait"] == wait):
             return r
     return None
 
@@ -135,21 +154,25 @@ def targets(results: dict) -> list[str]:
     out = [load_summary(results)]
     load = results.get("load") or {}
     loaded = bool(load.get("busy_processes")) or load.get("before", 0) > 0.5 * load.get("cpus", 1)
-    queue = _pair(results, "queue", "r1_observation")
-    q50 = queue["one_way_us"].get("p50") if queue else None
-    waits = sorted({r["wait"] for r in results["pairs"] if r["transport"] == "blocks"})
-    for wait in waits:
-        ours = _pair(results, "blocks", "r1_observation", wait)
-        iox = _pair(results, "iceoryx2", "r1_observation", wait)
+    blocks = [r for r in results["pairs"] if r["transport"] == "blocks"]
+    for wait, policy in sorted({(r["wait"], _policy(r)) for r in blocks}):
+        ours = _pair(results, "blocks", "r1_observation", wait, policy=policy)
+        iox = _pair(results, "iceoryx2", "r1_observation", wait, policy=policy)
+        # Queue under the same policy when it was measured, else under the fair default
+        queue = _pair(results, "queue", "r1_observation", policy=policy) or _pair(
+            results, "queue", "r1_observation"
+        )
+        q50 = queue["one_way_us"].get("p50") if queue else None
         if not ours:
             continue
         b50, b99 = ours["one_way_us"].get("p50"), ours["one_way_us"].get("p99")
-        what = f"r1_observation paced one-way [{wait}]"
+        what = f"r1_observation paced one-way [{wait}, {policy}]"
         if q50:
             ratio = q50 / b50
             if loaded:
                 out.append(
-                    f"{what}: blocks p50 {b50:.0f} us vs Queue {q50:.0f} us (under load, target: below "
+                    f"{what}: blocks p50 {b50:.0f} us vs Queue [{_policy(queue)}] {q50:.0f} us "
+                    "(under load, target: below "
                     f"Queue's): {'met' if b50 < q50 else 'NOT met'}; blocks p99 {b99:.0f} us "
                     f"(target < 2000 us): {'met' if b99 < 2000 else 'NOT met'}"
                 )
