@@ -73,14 +73,15 @@ class CurriculumState:
     branched_from: str | None = None
 
 
-def train_config(cur: Curriculum, logdir: str, seed: int, device: str) -> TrainConfig:
-    """The preset's TrainConfig fields, then the curriculum's ``train:`` fields, then the run's."""
+def train_config(cur: Curriculum, logdir: str, seed: int, device: str, stage: int = 0) -> TrainConfig:
+    """The preset's TrainConfig fields, then the curriculum's ``train:`` fields, then the run's; the
+    environments of stage ``stage``."""
     fields = {**train_presets()[cur.train_preset], **cur.train}
     fields["overrides"] = [*fields.get("overrides", []), *cur.overrides]
-    first = cur.stages[0]
+    st = cur.stages[stage]
     fields.update(
-        env=first.env,
-        env_kwargs=cur.stage_kwargs(first),
+        env=st.env,
+        env_kwargs=cur.stage_kwargs(st),
         env_modules=list(cur.env_modules),
         steps=sum(s.max_steps for s in cur.stages),
         logdir=str(logdir),
@@ -88,6 +89,16 @@ def train_config(cur: Curriculum, logdir: str, seed: int, device: str) -> TrainC
         device=device,
     )
     return from_dict(TrainConfig, fields, source=f"train preset {cur.train_preset}")
+
+
+def stage_hint(logdir: Path, stages: int) -> int:
+    """The stage a resumed run is probably in (``progress.json``), so that its environments are
+    spawned once; the checkpoint's curriculum state decides, and a wrong hint costs one respawn."""
+    try:
+        index = int(json.loads((logdir / PROGRESS).read_text())["stage_index"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+    return min(max(index, 0), stages - 1) if (logdir / CHECKPOINT).exists() else 0
 
 
 def _write_json(path: Path, data) -> None:
@@ -102,7 +113,7 @@ class CurriculumRunner:
     ):
         self.cur = cur
         self.logdir = Path(logdir)
-        tcfg = train_config(cur, str(self.logdir), seed, device)
+        tcfg = train_config(cur, str(self.logdir), seed, device, stage_hint(self.logdir, len(cur.stages)))
         tcfg.progress = progress
         self.trainer = Trainer(tcfg)
         self.state = CurriculumState()
@@ -116,7 +127,9 @@ class CurriculumRunner:
             self.state = from_dict(CurriculumState, self.trainer.extra["curriculum"], source="checkpoint")
             if not self.state.done:
                 st = cur.stages[self.state.stage_index]
-                self.trainer.switch_envs(st.env, cur.stage_kwargs(st))
+                tc = self.trainer.tcfg
+                if (st.env, cur.stage_kwargs(st)) != (tc.env, tc.env_kwargs):  # the hint was wrong
+                    self.trainer.switch_envs(st.env, cur.stage_kwargs(st))
                 log.info(
                     "continuing stage %d (%s) at env step %d",
                     self.state.stage_index,

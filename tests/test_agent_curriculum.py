@@ -8,6 +8,7 @@ import signal
 import pytest
 import yaml
 
+from avsn.agent import trainer as trainer_mod
 from avsn.agent.curriculum import (
     Advance,
     CurriculumError,
@@ -160,7 +161,12 @@ def test_stages_advance_at_their_caps_and_a_stopped_run_resumes_in_its_stage(tmp
     first = StopsInStage1(cur, tmp_path / "run", progress=False).run()
     assert first["stopped"] == "SIGINT" and first["stage_index"] == 1 and not first["done"]
     seed_everything(1)
-    again = CurriculumRunner(cur, tmp_path / "run", progress=False)
+    spawned = []
+    make = trainer_mod.make_vector_env
+    with pytest.MonkeyPatch.context() as mp:  # count the environment spawns of the resume
+        mp.setattr(trainer_mod, "make_vector_env", lambda *a, **k: spawned.append(a[0]) or make(*a, **k))
+        again = CurriculumRunner(cur, tmp_path / "run", progress=False)
+    assert spawned == ["CartPole-v1"]  # once, straight into stage 1's environments
     assert again.state.stage_index == 1 and again.trainer.env_steps == first["env_steps"]
     assert again.trainer.tcfg.env_kwargs == {"sutton_barto_reward": True}  # the stage's environment
     done = again.run()
