@@ -22,6 +22,22 @@ def unique_run_id(tag: str = "t") -> str:
     return f"{tag}{os.getpid()}-{uuid.uuid4().hex[:8]}"
 
 
+def answer_block_yaml(max_age_ms: int = 500) -> str:
+    """The sink role's ``bench_answer`` block (as in runtime/run_bench_graph.yaml), indented for a
+    run config's ``blocks:``; the test graphs put it in with ``.format(answer=...)``."""
+    fields = [
+        "answered_frame_id: int64",
+        "latency_ms: float32",
+        "frames_seen: int64",
+        "frames_skipped: int64",
+    ]
+    fields.append("verify_failures: int64")
+    lines = [f"      {f.split(': ')[0]}: {{dtype: {f.split(': ')[1]}, shape: []}}" for f in fields]
+    return "\n".join(
+        ["  bench_answer:", "    writer: sink", f"    max_age_ms: {max_age_ms}", "    fields:", *lines]
+    )
+
+
 def sweep(run_id: str) -> list[str]:
     """Unlink whatever a test left behind for ``run_id``; returns what was there."""
     left = list_segments(run_id)

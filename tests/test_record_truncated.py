@@ -11,7 +11,7 @@ import numpy as np
 from mcap.exceptions import EndOfFile
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
-from runtime_helpers import Run, unique_run_id
+from runtime_helpers import Run, answer_block_yaml, unique_run_id
 
 from avsn.record.cli import info_text
 from avsn.record.envelope import exact_topic
@@ -31,15 +31,7 @@ blocks:
     writer: source
     max_age_ms: 200
     fields: {{image: {{dtype: uint8, shape: [240, 320, 3]}}}}
-  bench_answer:
-    writer: sink
-    max_age_ms: 200
-    fields:
-      answered_frame_id: {{dtype: int64, shape: []}}
-      latency_ms: {{dtype: float32, shape: []}}
-      frames_seen: {{dtype: int64, shape: []}}
-      frames_skipped: {{dtype: int64, shape: []}}
-      verify_failures: {{dtype: int64, shape: []}}
+{answer}
 restart: {{max_restarts: 3, window_s: 60, backoff_initial_s: 0.2}}
 """
 
@@ -60,7 +52,7 @@ def test_killed_recorder_leaves_a_readable_file(tmp_path, monkeypatch):
     monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
     path = tmp_path / "bench.mcap"
     config = tmp_path / "run.yaml"
-    config.write_text(CONFIG.format(path=path))
+    config.write_text(CONFIG.format(path=path, answer=answer_block_yaml(200)))
     run = Run(tmp_path, config, unique_run_id("rtr"), "--duration", "60")
     try:
         run.wait_manifest()

@@ -7,7 +7,7 @@ import os
 import resource
 
 import pytest
-from runtime_helpers import Run, unique_run_id
+from runtime_helpers import Run, answer_block_yaml, unique_run_id
 
 from avsn.benchmarks.latency.pairs import parse_scheduling
 from avsn.config import ConfigError
@@ -22,21 +22,13 @@ roles:
   - {{name: sink, kind: sink, heartbeat_s: 0.1, params: {{input: bench_frame}}, scheduling: {scheduling}}}
 blocks:
   bench_frame: {{writer: source, max_age_ms: 500, fields: {{image: {{dtype: uint8, shape: [8, 8, 3]}}}}}}
-  bench_answer:
-    writer: sink
-    max_age_ms: 500
-    fields:
-      answered_frame_id: {{dtype: int64, shape: []}}
-      latency_ms: {{dtype: float32, shape: []}}
-      frames_seen: {{dtype: int64, shape: []}}
-      frames_skipped: {{dtype: int64, shape: []}}
-      verify_failures: {{dtype: int64, shape: []}}
+{answer}
 """
 
 
 def write_graph(tmp_path, scheduling: str):
     p = tmp_path / "graph.yaml"
-    p.write_text(GRAPH.format(scheduling=scheduling))
+    p.write_text(GRAPH.format(scheduling=scheduling, answer=answer_block_yaml()))
     return p
 
 

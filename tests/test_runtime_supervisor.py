@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 import pytest
-from runtime_helpers import CLI, Run, unique_run_id
+from runtime_helpers import CLI, Run, answer_block_yaml, unique_run_id
 
 from avsn.runtime.shm import list_segments, pid_alive
 
@@ -27,22 +27,17 @@ roles:
 blocks:
   bench_frame: {{writer: source, max_age_ms: 500, fields: {{image: {{dtype: uint8, shape: [32, 48, 3]}}}}}}
   bench_relay_1: {{writer: relay_1, max_age_ms: 500, fields: {{image: {{dtype: uint8, shape: [32, 48, 3]}}}}}}
-  bench_answer:
-    writer: sink
-    max_age_ms: 500
-    fields:
-      answered_frame_id: {{dtype: int64, shape: []}}
-      latency_ms: {{dtype: float32, shape: []}}
-      frames_seen: {{dtype: int64, shape: []}}
-      frames_skipped: {{dtype: int64, shape: []}}
-      verify_failures: {{dtype: int64, shape: []}}
+{answer}
 restart: {{max_restarts: {max_restarts}, window_s: 60, backoff_initial_s: 0.1, backoff_max_s: 1}}
 """
 
 
 def write_config(tmp_path, clock="realtime", limit=-1, max_restarts=5, extra=""):
     p = tmp_path / f"graph-{clock}.yaml"
-    p.write_text(SMALL_GRAPH.format(clock=clock, limit=limit, max_restarts=max_restarts) + extra)
+    p.write_text(
+        SMALL_GRAPH.format(clock=clock, limit=limit, max_restarts=max_restarts, answer=answer_block_yaml())
+        + extra
+    )
     return p
 
 
