@@ -8,22 +8,47 @@ def _fmt(d: dict, key: str) -> str:
     return f"{v:.1f}" if isinstance(v, float) else "-"
 
 
+# (header, width, align) of the pair table's columns; :func:`_cells` gives a row's values in this order
+COLUMNS = [
+    ("TRANSPORT", 10, "<"), ("PAYLOAD", 15, "<"), ("BYTES", 10, ">"), (" SCHEDULE", 14, "<"),
+    ("WAIT", 9, "<"), ("SCHED", 9, "<"), ("N", 6, ">"), ("1W_P50", 9, ">"), ("1W_P99", 9, ">"),
+    ("1W_P999", 9, ">"), ("1W_MAX", 9, ">"), ("RTT_P50", 9, ">"), ("RTT_P99", 9, ">"),
+    ("RTT_MAX", 9, ">"), ("CPU_B", 7, ">"),
+]  # fmt: skip
+MD_HEADERS = [
+    "transport", "payload", "bytes", "schedule", "wait", "scheduling", "n", "1-way p50", "p99",
+    "p99.9", "max", "RTT p50", "p99", "max", "receiver CPU",
+]  # fmt: skip
+
+
+def _cells(r: dict, rate_unit: str = "") -> list[str]:
+    """One pair's row, as strings in the order of :data:`COLUMNS`."""
+    sched = r["schedule"] + (f"@{r['rate_hz']:g}{rate_unit}" if r["rate_hz"] else "")
+    ow, rt = r["one_way_us"], r["rtt_us"]
+    cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
+    stats = [_fmt(ow, k) for k in ("p50", "p99", "p99.9", "max")] + [
+        _fmt(rt, k) for k in ("p50", "p99", "max")
+    ]
+    return [
+        r["transport"],
+        r["payload"],
+        str(r["bytes"]),
+        sched,
+        r["wait"],
+        _policy(r),
+        str(r["n"]),
+        *stats,
+        cpu,
+    ]
+
+
 def render(results: dict) -> str:
     lines = [f"avsn-bench-latency  {results['machine']}", ""]
-    lines.append(
-        f"{'TRANSPORT':<10}{'PAYLOAD':<16}{'BYTES':>9} {'SCHEDULE':<13}{'WAIT':<9}{'SCHED':<9}{'N':>6}"
-        f"{'1W_P50':>9}{'1W_P99':>9}{'1W_P999':>9}{'1W_MAX':>9}{'RTT_P50':>9}{'RTT_P99':>9}{'RTT_MAX':>9}{'CPU_B':>7}"
-    )
+    lines.append("".join(f"{h:{a}{w}}" for h, w, a in COLUMNS))
     for r in results["pairs"]:
-        sched = r["schedule"] + (f"@{r['rate_hz']:g}" if r["rate_hz"] else "")
-        ow, rt = r["one_way_us"], r["rtt_us"]
-        cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
-        lines.append(
-            f"{r['transport']:<10}{r['payload']:<16}{r['bytes']:>9} {sched:<13}{r['wait']:<9}{_policy(r):<9}"
-            f"{r['n']:>6}"
-            f"{_fmt(ow, 'p50'):>9}{_fmt(ow, 'p99'):>9}{_fmt(ow, 'p99.9'):>9}{_fmt(ow, 'max'):>9}"
-            f"{_fmt(rt, 'p50'):>9}{_fmt(rt, 'p99'):>9}{_fmt(rt, 'max'):>9}{cpu:>7}"
-        )
+        cells = _cells(r)
+        cells[3] = " " + cells[3]  # a space between the right-aligned bytes and the schedule
+        lines.append("".join(f"{c:{a}{w}}" for c, (_, w, a) in zip(cells, COLUMNS, strict=True)))
     lines.append(
         "(microseconds; 1W = one-way capture -> receiver's copy done; CPU_B = receiver CPU / wall; "
         "SCHED = how the receiver was scheduled, runtime/sched.py)"
@@ -70,20 +95,11 @@ def markdown(results: dict) -> str:
     lines = [
         f"Machine: {results['machine']}. Command: `{results['command']}`",
         "",
-        "| transport | payload | bytes | schedule | wait | scheduling | n | 1-way p50 | p99 | p99.9 | max "
-        "| RTT p50 | p99 | max | receiver CPU |",
-        "|---|---|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| " + " | ".join(MD_HEADERS) + " |",
+        "|---|---|---:|---|---|---|" + "---:|" * 9,
     ]
     for r in results["pairs"]:
-        sched = r["schedule"] + (f" @ {r['rate_hz']:g} Hz" if r["rate_hz"] else "")
-        ow, rt = r["one_way_us"], r["rtt_us"]
-        cpu = f"{100 * r['receiver_cpu']:.0f}%" if r["receiver_cpu"] is not None else "-"
-        lines.append(
-            f"| {r['transport']} | {r['payload']} | {r['bytes']} | {sched} | {r['wait']} | {_policy(r)} "
-            f"| {r['n']} "
-            f"| {_fmt(ow, 'p50')} | {_fmt(ow, 'p99')} | {_fmt(ow, 'p99.9')} | {_fmt(ow, 'max')} "
-            f"| {_fmt(rt, 'p50')} | {_fmt(rt, 'p99')} | {_fmt(rt, 'max')} | {cpu} |"
-        )
+        lines.append("| " + " | ".join(_cells(r, rate_unit=" Hz")) + " |")
     lines.append("")
     lines.append("Times in microseconds.")
     for name, why in results["skipped"].items():
