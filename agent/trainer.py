@@ -321,7 +321,9 @@ class Trainer:
 
     def write_metrics(self, fps: float, gps: float) -> dict:
         head = {"env_steps": self.env_steps, "grad_steps": self.grad_steps, "wall_s": round(self.wall_s, 2)}
-        return self.log.write({**head, "episodes": self.episodes}, self.tags, fps, gps)
+        # goal attempts so far (AVSN worlds; 0 elsewhere): visible long before a 6000-step episode ends
+        goals = {"goal_attempts": len(self.outcomes), "goals_reached": int(sum(self.outcomes))}
+        return self.log.write({**head, "episodes": self.episodes, **goals}, self.tags, fps, gps)
 
     def resume_if_saved(self) -> bool:
         if not (self.logdir / CHECKPOINT).exists():

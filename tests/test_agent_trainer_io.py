@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -133,3 +134,34 @@ def test_sigint_saves_a_checkpoint_and_a_rerun_continues(tmp_path):
     assert final["env_steps"] >= stopped_at + 40 and final["grad_steps"] > ckpt["counters"]["grad_steps"]
     lines = [json.loads(ln)["env_steps"] for ln in (logdir / "metrics.jsonl").read_text().splitlines()]
     assert lines == sorted(set(lines))  # one history, no duplicated lines after the resume
+
+
+class GoalEvents(gym.Env):
+    """A 10-step episode whose steps 3 and 6 reach a goal and step 9 times one out (AVSN's events)."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        self.t += 1
+        events = {"goal_reached": self.t in (3, 6), "timed_out": self.t == 9}
+        return np.zeros(2, np.float32), 0.0, False, self.t >= 10, {"events": events}
+
+
+def test_metrics_lines_count_goal_attempts_as_they_happen(tmp_path):
+    gym.register("avsn-test/GoalEvents-v0", entry_point=GoalEvents)
+    try:
+        tr = Trainer(tiny(tmp_path, env="avsn-test/GoalEvents-v0", envs=1, policy="random", log_every=5))
+        tr.run(until_steps=25)  # events at steps 3, 6, 9, 14, 17, 20, 25 (each autoreset takes a step)
+        tr.close()
+    finally:
+        gym.registry.pop("avsn-test/GoalEvents-v0")
+    lines = [json.loads(ln) for ln in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    last = lines[-1]
+    assert last["env_steps"] == 25
+    assert (last["goal_attempts"], last["goals_reached"]) == (7, 5)
