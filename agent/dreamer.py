@@ -81,6 +81,12 @@ class Dreamer(nn.Module):
             self.train_fns = {k: torch.compile(f, dynamic=False) for k, f in self.train_fns.items()}
         params = [p for n, p in self.named_parameters() if not n.startswith("slow_critic.")]
         o = cfg.opt
+        if o.ac_lr is not None:  # two groups: the world model at lr, actor and critic at ac_lr
+            ac = {id(p) for m in (self.actor, self.critic) for p in m.parameters()}
+            params = [
+                {"params": [p for p in params if id(p) not in ac]},
+                {"params": [p for p in params if id(p) in ac], "lr": o.ac_lr},
+            ]
         self.opt = LaProp(params, o.lr, o.agc, o.eps, o.beta1, o.beta2, o.warmup)
 
     # ---- small helpers -------------------------------------------------------------------------
@@ -127,7 +133,7 @@ class Dreamer(nn.Module):
         loss, metrics = self.loss(batch, imagine=imagine)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
-        grads = [p.grad for p in self.opt.param_groups[0]["params"] if p.grad is not None]
+        grads = [p.grad for g in self.opt.param_groups for p in g["params"] if p.grad is not None]
         metrics["grad_norm"] = float(torch.linalg.vector_norm(torch.stack([g.norm() for g in grads])))
         self.opt.step()
         with torch.no_grad():

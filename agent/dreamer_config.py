@@ -77,6 +77,9 @@ class OptConfig:
     """LaProp with adaptive gradient clipping and linear warmup (reference ``opt``)."""
 
     lr: float = 4e-5
+    # the actor's and critic's learning rate; None: ``lr`` for every parameter (the 2024 reference).
+    # The 2023 paper trains the world model at 1e-4 and actor and critic at 3e-5.
+    ac_lr: float | None = None
     agc: float = 0.3
     eps: float = 1e-20
     beta1: float = 0.9

@@ -38,9 +38,14 @@ tiny:
 # The AVSN agent (docs/agent.md, "The AVSN training preset"): the size1m model with the 2023
 # paper's strided CNN in channels_last memory and the world model's training functions compiled:
 # the reference CNN at full 96 x 96 resolution costs ~10x more on a CPU for the same stages.
+# Learning rates of the 2023 paper (world model 1e-4, actor and critic 3e-5) rather than the 2024
+# code's 4e-5 for all: a CPU affords ~20k updates in the curriculum's 16 h, where the reference's
+# 4e-5 is set for 10^5-10^6; at 4e-5 a first run's world model had not yet learned, after 1.2k
+# updates, that the action changes the reward (docs/results/curriculum_av).
 avsn:
   rssm: {deter: 512, hidden: 64, classes: 4}
   enc: {depth: 4, units: 64, cnn: stride, channels_last: true}
   dec: {depth: 4, units: 64, cnn: stride, channels_last: true}
   heads: {units: 64}
+  opt: {lr: 1.0e-4, ac_lr: 3.0e-5}
   compile: true

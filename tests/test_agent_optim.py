@@ -41,3 +41,24 @@ def test_warmup_starts_at_zero_and_agc_limits_the_gradient():
     # AGC: |g| = 100 > 0.3 * |p| = 0.3 -> g clipped to 0.3 before entering the second moment
     state = opt.state[p]
     assert state["nu"].item() == pytest.approx((1 - 0.999) * 0.3**2, rel=1e-5)
+
+
+def test_ac_lr_gives_actor_and_critic_their_own_learning_rate():
+    from avsn.agent.bench import cartpole_space
+    from avsn.agent.dreamer import Dreamer
+    from avsn.agent.dreamer_config import make_config
+    from avsn.agent.spaces import obs_spec
+
+    agent = Dreamer(obs_spec(cartpole_space()), 2, make_config("tiny", ["opt.lr=1e-4", "opt.ac_lr=3e-5"]))
+    lr_of = {id(p): g["lr"] for g in agent.opt.param_groups for p in g["params"]}
+    named = dict(agent.named_parameters())
+    for name, p in named.items():
+        if name.startswith("slow_critic."):
+            assert id(p) not in lr_of  # the slow critic follows the critic by EMA, no gradient
+        elif name.startswith(("actor.", "critic.")):
+            assert lr_of[id(p)] == 3e-5, name
+        else:
+            assert lr_of[id(p)] == 1e-4, name
+    assert len(lr_of) == sum(1 for n in named if not n.startswith("slow_critic."))
+    one = Dreamer(obs_spec(cartpole_space()), 2, make_config("tiny", ["opt.lr=1e-4"]))
+    assert [g["lr"] for g in one.opt.param_groups] == [1e-4]  # the 2024 reference: one lr
