@@ -189,7 +189,8 @@ class CurriculumRunner:
                     break
                 self._advance(self._reason or f"step cap of {st.max_steps:,} env steps")
             self._save_state()
-            tr.save()
+            if not stop:  # a stopped trainer has just saved, with this state (a second save of
+                tr.save()  # the replay would take another minute)
         tr.close()
         return {
             "env_steps": tr.env_steps,
