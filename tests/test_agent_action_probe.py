@@ -1,0 +1,46 @@
+"""The action probe: its groups, the replay's per-group means against a hand-made replay, and a
+run folder end to end."""
+
+import numpy as np
+
+from avsn import action_codec
+from avsn.agent.action_probe import action_groups, main, probe, replay_means
+from avsn.agent.trainer import TrainConfig, Trainer
+
+
+def test_avsn_actions_group_by_speed_heading_and_pan():
+    g = action_groups(180)
+    assert [np.bincount(g[k]).tolist() for k in ("speed_i", "heading_i", "pan_i")] == [
+        [36] * 5,
+        [15] * 12,
+        [60] * 3,
+    ]
+    i = action_codec.encode(3, 7, 2)
+    assert (g["speed_i"][i], g["heading_i"][i], g["pan_i"][i]) == (3, 7, 2)
+    assert list(action_groups(2)) == ["action"] and list(action_groups(2)["action"]) == [0, 1]
+
+
+def test_replay_means_pair_each_reward_with_the_action_before_it(tmp_path):
+    # one environment: actions 0,1,0,1,... rewards 10 after a 0 and 20 after a 1; step 4 is a reset
+    action = np.array([[0, 1, 0, 1, 0, 1]])
+    reward = np.array([[0.0, 10.0, 20.0, 10.0, 99.0, 10.0]])
+    first = np.array([[True, False, False, False, True, False]])
+    path = tmp_path / "replay.npz"
+    np.savez(
+        path, **{"data/reward": reward, "data/action": action, "data/is_first": first}, filled=np.array(6)
+    )
+    assert replay_means(path, {"action": np.arange(2)}) == {"action": [10.0, 20.0]}
+
+
+def test_probe_of_a_run_folder(tmp_path, capsys):
+    cfg = TrainConfig(env="CartPole-v1", envs=2, preset="tiny", train_ratio=16.0, prefill=16,
+                      replay_size=500, logdir=str(tmp_path), progress=False, log_every=20)  # fmt: skip
+    tr = Trainer(cfg)
+    tr.run(until_steps=40)
+    tr.close()
+    res = probe(tmp_path)
+    assert res["env_steps"] == 40 and len(res["predicted_reward_std_across_actions"]) == 2
+    assert len(res["predicted_by_group"]["action"]) == 2
+    assert res["replay_by_group"]["action"] == [1.0, 1.0]  # CartPole pays 1 per step
+    assert main([str(tmp_path)]) == 0 and "std across actions" in capsys.readouterr().out
+    assert main([str(tmp_path / "nope")]) == 2
