@@ -28,20 +28,30 @@ from avsn.cli_help import HelpParser
 from avsn.runtime.block import Block
 from avsn.runtime.layout import layout_from_dict
 from avsn.runtime.manifest import ManifestError, read_manifest
+from avsn.runtime.memory import rss_parts_mb
 from avsn.runtime.shm import list_segments
 
 TARGET_PCT_PER_H = 1.0
+BASELINE_WINDOW_MIN = 5.0  # the windows of the resting-level slope (baseline_slope)
 
 
 def proc_sample(pid: int) -> dict | None:
-    """RSS (MB) and open fds of a live process, or None when it is gone."""
+    """RSS (MB), its anonymous / file / shared-memory parts and the open fds of a live process,
+    or None when it is gone."""
     try:
-        with open(f"/proc/{pid}/status") as f:
-            rss_kb = next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+        parts = rss_parts_mb(pid)
         fds = len(os.listdir(f"/proc/{pid}/fd"))
-    except (OSError, StopIteration, ValueError):
+    except (OSError, ValueError):
         return None
-    return {"rss_mb": rss_kb / 1024, "fds": fds}
+    if "VmRSS" not in parts:  # a zombie has no memory lines
+        return None
+    return {
+        "rss_mb": parts["VmRSS"],
+        "anon_mb": parts.get("RssAnon", 0.0),
+        "file_mb": parts.get("RssFile", 0.0),
+        "shmem_mb": parts.get("RssShmem", 0.0),
+        "fds": fds,
+    }
 
 
 def theil_sen(t: np.ndarray, y: np.ndarray) -> float:
@@ -51,6 +61,19 @@ def theil_sen(t: np.ndarray, y: np.ndarray) -> float:
     dt = t[j] - t[i]
     ok = dt > 0
     return float(np.median((y[j] - y[i])[ok] / dt[ok])) if ok.any() else 0.0
+
+
+def baseline_slope(t_h: np.ndarray, y: np.ndarray, window_h: float) -> float | None:
+    """Theil-Sen slope (per hour) through the 10th percentile of each ``window_h`` window: the
+    role's resting level, which the samples caught in a model run (tens of MB of temporaries for a
+    moment, more of them when the load falls and the model runs more often) do not lift. None with
+    fewer than three windows."""
+    k = np.floor((t_h - t_h[0]) / window_h).astype(int)
+    # each window's 10th percentile of the times too: on a steady ramp both give one point of it
+    pts = [(float(np.percentile(t_h[k == w], 10)), float(np.percentile(y[k == w], 10))) for w in np.unique(k)]
+    if len(pts) < 3:
+        return None
+    return theil_sen(np.array([t for t, _ in pts]), np.array([v for _, v in pts]))
 
 
 def _fit_samples(pts: list[tuple[float, dict]], warmup_s: float) -> list[tuple[float, dict]]:
@@ -83,6 +106,14 @@ def slopes(samples: list[dict], warmup_s: float) -> dict[str, dict]:
         rss = np.array([p["rss_mb"] for _, p in pts])
         fds = np.array([p["fds"] for _, p in pts], np.float64)
         rss_slope = theil_sen(t_h, rss)
+        base = baseline_slope(t_h, rss, BASELINE_WINDOW_MIN / 60.0)
+        parts = {
+            f"{part}_mb_per_h": theil_sen(t_h, np.array([p[f"{part}_mb"] for _, p in pts]))
+            for part in ("anon", "file", "shmem")
+            if all(f"{part}_mb" in p for _, p in pts)  # soaks before the parts were sampled lack them
+        }
+        parts.update({f"{part}_last_mb": float(pts[-1][1][f"{part}_mb"]) for part in ("anon", "file", "shmem")
+                      if f"{part}_mb_per_h" in parts})  # fmt: skip
         out[name] = {
             "samples": len(pts),
             "span_min": float((t_h[-1] - t_h[0]) * 60),
@@ -96,6 +127,9 @@ def slopes(samples: list[dict], warmup_s: float) -> dict[str, dict]:
             "fds_first": int(fds[0]),
             "fds_last": int(fds[-1]),
             "restarted": len(pids) > 1,
+            "base_mb_per_h": base,
+            "base_pct_per_h": None if base is None else 100.0 * base / float(rss[0]),
+            **parts,
         }
     segs = [(s["t_s"], s["segments"]) for s in samples if s["t_s"] >= warmup_s]
     if segs:
@@ -127,6 +161,7 @@ def render(data: dict) -> str:
             f"{r['rss_pct_per_h']:>7.2f}{r['fds_first']:>5}->{r['fds_last']:<4}{r['fds_per_h']:>7.1f}"
             f"  {verdict}; range {r['rss_min_mb']:.1f}-{r['rss_max_mb']:.1f} MB"
         )
+    lines += _render_parts(s)
     if "_segments" in s:
         g = s["_segments"]
         lines.append(
@@ -136,6 +171,31 @@ def render(data: dict) -> str:
         lines.append(f"the run ended before its time: {data['ended_early']}")
     lines.append(f"target: no role grows by more than {TARGET_PCT_PER_H:g} %/h of its RSS after the warm-up")
     return "\n".join(lines)
+
+
+def _render_parts(s: dict) -> list[str]:
+    """Where the RSS is and what moves: anonymous (heap, model temporaries), file (library code
+    paged in), shared memory (segments touched); and the resting-level slope beside the verdict's."""
+    rows = {n: r for n, r in s.items() if not n.startswith("_") and "rss_mb_per_h" in r}
+    if not rows:
+        return []
+    out = [
+        f"RSS parts at the end and their slopes (MB/h); BASE: the slope of each {BASELINE_WINDOW_MIN:g} min "
+        "window's 10th percentile (not the verdict's)",
+        f"{'ROLE':<22}{'ANON':>8}{'/H':>7}{'FILE':>8}{'/H':>7}{'SHMEM':>8}{'/H':>7}"
+        f"{'BASE MB/H':>11}{'BASE %/H':>10}",
+    ]
+    for name, r in rows.items():
+        cells = "".join(
+            f"{r[f'{part}_last_mb']:>8.1f}{r[f'{part}_mb_per_h']:>7.2f}"
+            if f"{part}_mb_per_h" in r
+            else f"{'-':>8}{'-':>7}"
+            for part in ("anon", "file", "shmem")
+        )
+        base = r.get("base_mb_per_h")
+        base_txt = f"{base:>11.2f}{r['base_pct_per_h']:>10.2f}" if base is not None else f"{'-':>11}{'-':>10}"
+        out.append(f"{name:<22}{cells}{base_txt}")
+    return out
 
 
 def _attach_control(run_id: str, deadline: float) -> tuple[Block, dict]:

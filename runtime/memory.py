@@ -15,26 +15,79 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import dataclasses
 
 TRIM_PERIOD_S = 30.0
 # defaults for role processes; the user's environment wins
 ROLE_ENV = {"MALLOC_ARENA_MAX": "2", "MALLOC_MMAP_THRESHOLD_": "131072"}
 
 
+class _MallInfo2(ctypes.Structure):
+    # glibc's struct mallinfo2 (2.33+): every field a size_t, summed over all arenas
+    _fields_ = [
+        (n, ctypes.c_size_t)
+        for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+                  "fordblks", "keepcost")
+    ]  # fmt: skip
+
+
 def _load():
     name = ctypes.util.find_library("c")
     try:
-        fn = ctypes.CDLL(name).malloc_trim
+        libc = ctypes.CDLL(name)
+        fn = libc.malloc_trim
     except (OSError, AttributeError, TypeError):
-        return None  # not glibc (musl, macOS): nothing to trim with
+        return None, None  # not glibc (musl, macOS): nothing to trim with
     fn.argtypes = [ctypes.c_size_t]
     fn.restype = ctypes.c_int
-    return fn
+    info = getattr(libc, "mallinfo2", None)  # glibc < 2.33 has only the int-sized mallinfo
+    if info is not None:
+        info.argtypes = []
+        info.restype = _MallInfo2
+    return fn, info
 
 
-_malloc_trim = _load()
+_malloc_trim, _mallinfo2 = _load()
 
 
 def trim() -> bool:
     """Release free heap pages at the top and inside glibc's arenas; True when some were released."""
     return bool(_malloc_trim(0)) if _malloc_trim is not None else False
+
+
+@dataclasses.dataclass(frozen=True)
+class HeapStats:
+    """glibc's view of this process's malloc heap (all arenas), in MB.
+
+    ``in_use_mb`` grows with live allocations (Python objects, C buffers: a leak); ``free_mb`` with
+    freed chunks the heap keeps (fragmentation); ``mmapped_mb`` is the large blocks that have their
+    own mappings (model temporaries while a model runs)."""
+
+    in_use_mb: float  # uordblks
+    free_mb: float  # fordblks
+    mmapped_mb: float  # hblkhd
+
+
+def heap_stats() -> HeapStats | None:
+    """The heap's in-use / free / mmapped bytes now; None where glibc has no ``mallinfo2``."""
+    if _mallinfo2 is None:
+        return None
+    m = _mallinfo2()
+    mb = 1.0 / (1024 * 1024)
+    return HeapStats(m.uordblks * mb, m.fordblks * mb, m.hblkhd * mb)
+
+
+RSS_PARTS = ("VmRSS", "RssAnon", "RssFile", "RssShmem")
+
+
+def rss_parts_mb(pid: int | str = "self") -> dict[str, float]:
+    """VmRSS and its parts from ``/proc/PID/status`` in MB: RssAnon (heap, stacks, anonymous
+    mappings), RssFile (mapped files: libraries' code and data), RssShmem (shared memory touched).
+    Raises OSError when the process is gone."""
+    out = {}
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            key = line.split(":", 1)[0]
+            if key in RSS_PARTS:
+                out[key] = int(line.split()[1]) / 1024
+    return out

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from . import memory
+from . import memory, memtrace
 from .block import Block
 from .layout import Layout
 from .run_config import RoleConfig
@@ -133,6 +133,7 @@ class RoleLoop:
         self._last_beat = 0.0
         self._last_control = 0.0
         self._next_trim = time.monotonic() + memory.TRIM_PERIOD_S
+        self._memtrace: memtrace.MemoryTrace | None = None  # AVSN_MEMTRACE: started after setup
         self.counters = dict(steps=0, stale_inputs=0, errors=0, last_frame_id=-1)
         self.state = RoleState.INIT
         self.status: Block | None = None
@@ -299,6 +300,8 @@ class RoleLoop:
         if time.monotonic() >= self._next_trim:  # fragmentation, not live objects, grows RSS
             memory.trim()
             self._next_trim = time.monotonic() + memory.TRIM_PERIOD_S
+        if self._memtrace is not None:
+            self._memtrace.tick()
         frames = [s.frame_id for s in inputs.values() if s.ok]
         self.counters["last_frame_id"] = max(frames) if frames else self.role.frame_id
         self.beat()
@@ -312,6 +315,7 @@ class RoleLoop:
             self._attach()
             self._set_state(RoleState.SETUP)
             self.role.setup()
+            self._memtrace = memtrace.from_env(self.ctx.log)
             self._resume_frame_counter()
             # the state stays SETUP until the first step is done: a first step that builds a
             # world or loads a model lazily runs under startup_timeout_s, not the heartbeat's

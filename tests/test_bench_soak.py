@@ -41,3 +41,44 @@ def test_a_restarted_role_is_fitted_on_its_longest_process_after_its_own_warmup(
     text = render({"command": "x", "elapsed_min": 20, "minutes": 60, "warmup_minutes": 5, "load_start": 1.0,
                    "load_end": 1.0, "slopes": slopes(samples, 300)})  # fmt: skip
     assert "ok (restarted)" in text
+
+
+def test_the_resting_level_slope_ignores_peaks_that_come_more_often_later():
+    # a flat role whose model runs are caught by more and more samples as the load falls: the
+    # median slope rises with them, the slope of the windows' 10th percentiles does not
+    s = slopes(_samples(lambda t, k: 290.0 + (30.0 if k % max(2, 8 - k // 20) == 0 else 0.0), n=121),
+               warmup_s=300)["r"]  # fmt: skip
+    assert abs(s["base_mb_per_h"]) < 1e-9 and s["rss_min_mb"] == 290.0 and s["rss_max_mb"] == 320.0
+
+
+def test_the_rss_parts_are_fitted_each_and_rendered():
+    samples = _samples(lambda t, k: 100.0 + 3.0 * t / 3600)  # 3 MB/h, all of it anonymous
+    for smp in samples:
+        r = smp["roles"]["r"]
+        r.update(anon_mb=r["rss_mb"] - 40.0, file_mb=35.0, shmem_mb=5.0)
+    s = slopes(samples, warmup_s=300)["r"]
+    assert abs(s["anon_mb_per_h"] - 3.0) < 1e-6 and s["file_mb_per_h"] == 0.0 and s["shmem_mb_per_h"] == 0.0
+    assert abs(s["base_mb_per_h"] - 3.0) < 1e-6
+    text = render({"command": "x", "elapsed_min": 20, "minutes": 20, "warmup_minutes": 5, "load_start": 1.0,
+                   "load_end": 1.0, "slopes": slopes(samples, 300)})  # fmt: skip
+    lines = text.splitlines()
+    parts = lines[next(i for i, line in enumerate(lines) if line.startswith("RSS parts")) :]
+    row = next(line for line in parts if line.startswith("r "))  # 3 MB/h of 100.25 MB: 2.99 %/h
+    assert row.split()[1:] == [
+        "61.0",
+        "3.00",
+        "35.0",
+        "0.00",
+        "5.0",
+        "0.00",
+        "3.00",
+        "2.99",
+    ]
+
+
+def test_samples_without_parts_still_render():
+    s = slopes(_samples(lambda t, k: 100.0), warmup_s=300)
+    assert "anon_mb_per_h" not in s["r"]
+    text = render({"command": "x", "elapsed_min": 20, "minutes": 20, "warmup_minutes": 5, "load_start": 1.0,
+                   "load_end": 1.0, "slopes": s})  # fmt: skip
+    assert "ok; range 100.0-100.0 MB" in text

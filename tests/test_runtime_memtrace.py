@@ -1,0 +1,152 @@
+"""Memory figures a role's RSS is judged by (glibc's heap, /proc's RSS parts) and the opt-in
+AVSN_MEMTRACE diagnostic of the role loop: it names the allocation site that grows."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+from runtime_helpers import unique_run_id
+
+from avsn.runtime import Block, load_layout, memory, memtrace
+from avsn.runtime.layout import layout_from_dict
+from avsn.runtime.role import Role, RoleContext, RoleLoop
+from avsn.runtime.run_config import RoleConfig
+from avsn.runtime.wiring import Wiring
+
+_KEEP: list[bytes] = []  # what the "leaky" code below holds on to
+
+
+def _leak(n: int) -> None:
+    _KEEP.extend(bytes(4000) for _ in range(n))  # 4000 B: from malloc, not pymalloc's pools
+
+
+@pytest.mark.skipif(memory.heap_stats() is None, reason="glibc without mallinfo2")
+def test_heap_stats_see_live_allocations_come_and_go():
+    before = memory.heap_stats()
+    _leak(10_000)  # ~40 MB in 4 kB chunks: below the mmap threshold, so in the heap
+    during = memory.heap_stats()
+    _KEEP.clear()
+    after = memory.heap_stats()
+    assert 35 < during.in_use_mb - before.in_use_mb < 60
+    assert after.in_use_mb - before.in_use_mb < 5
+
+
+def test_rss_parts_add_up_and_see_anonymous_memory():
+    before = memory.rss_parts_mb()
+    a = np.ones(100 * 2**20 // 8)  # 100 MB touched: anonymous
+    during = memory.rss_parts_mb()
+    del a
+    assert 90 < during["RssAnon"] - before["RssAnon"] < 110
+    parts = during["RssAnon"] + during["RssFile"] + during["RssShmem"]
+    assert abs(during["VmRSS"] - parts) < 1.0
+
+
+@pytest.mark.parametrize("raw, period", [(None, None), ("", None), ("30", 30.0), (" 0.5 ", 0.5)])
+def test_the_period_comes_from_the_environment(raw, period):
+    env = {} if raw is None else {memtrace.ENV: raw}
+    assert memtrace.period_from_env(env) == period
+
+
+@pytest.mark.parametrize("raw", ["0", "-3", "soon"])
+def test_a_bad_period_is_refused_naming_the_variable(raw):
+    with pytest.raises(memtrace.MemTraceError, match=f"AVSN_MEMTRACE must be .*got '{raw}'"):
+        memtrace.period_from_env({memtrace.ENV: raw})
+
+
+def test_a_report_names_the_growing_allocation_site(caplog):
+    now = [0.0]
+    trace = memtrace.MemoryTrace(10.0, logging.getLogger("t.memtrace"), clock=lambda: now[0])
+    try:
+        now[0] = 9.0
+        assert not trace.tick()  # not yet due
+        now[0] = 10.0
+        with caplog.at_level(logging.INFO, logger="t.memtrace"):
+            assert trace.tick()  # the baseline
+            _leak(500)  # ~2 MB kept by _leak
+            now[0] = 20.0
+            assert trace.tick()
+        msgs = caplog.messages
+        second = msgs[next(i for i, m in enumerate(msgs) if m.startswith("memtrace 20 s:")) :]
+        assert " rss " in second[0] and "(+1.9" in second[0]  # ~1.95 MB more live Python memory
+        top = second[1]
+        assert "test_runtime_memtrace.py" in top and "+500 blocks" in top.replace("  ", " ")
+        kib = float(top.split()[1])
+        assert 1900 < kib < 2200  # 500 x 4000 B, plus each bytes object's header
+    finally:
+        _KEEP.clear()
+        import tracemalloc
+
+        tracemalloc.stop()
+
+
+_DEFAULT = load_layout().to_dict()
+LAYOUT = {
+    "version": 1,
+    "roles": ["src", "supervisor"],
+    "status_fields": _DEFAULT["status_fields"],
+    "blocks": {
+        "control": _DEFAULT["blocks"]["control"],
+        "frame": {"writer": "src", "max_age_ms": 100, "fields": {"x": {"dtype": "int64", "shape": []}}},
+    },
+}
+
+
+class _Source(Role):
+    """Writes a frame per step and asks its run to stop after ``steps`` steps."""
+
+    def __init__(self, ctx, control: Block, steps: int):
+        super().__init__(ctx, None)
+        self.wiring = Wiring(outputs=["frame"])
+        self.control, self.steps = control, steps
+
+    def step(self, inputs):
+        self.write("frame", {"x": self.frame_id})
+        if self.frame_id + 1 >= self.steps:
+            spec = self.control.spec
+            fields = {f: np.zeros(s.shape, s.dtype) for f, s in spec.fields.items()}
+            fields["stop_request"] = np.ones((), spec.fields["stop_request"].dtype)
+            self.control.write(fields)
+
+
+def _run_source(monkeypatch, env_value):
+    if env_value is None:
+        monkeypatch.delenv(memtrace.ENV, raising=False)
+    else:
+        monkeypatch.setenv(memtrace.ENV, env_value)
+    layout = layout_from_dict(LAYOUT)
+    run_id = unique_run_id("mtrace")
+    blocks = {n: Block.create(spec, run_id) for n, spec in layout.blocks.items()}
+    cfg = RoleConfig(name="src", kind="x", rate_hz=200.0)
+    ctx = RoleContext(run_id, cfg, 0, layout, "realtime", logging.getLogger("t.src"))
+    loop = RoleLoop(_Source(ctx, blocks["control"], steps=60))
+    try:
+        return loop, loop.run()
+    finally:
+        for b in blocks.values():
+            b.close()
+            b.unlink()
+
+
+def test_the_role_loop_reports_memory_when_asked(monkeypatch, caplog):
+    import tracemalloc
+
+    with caplog.at_level(logging.INFO, logger="t.src"):
+        loop, code = _run_source(monkeypatch, "0.1")  # 60 steps at 200 Hz: about 0.3 s
+    tracemalloc.stop()
+    assert code == 0 and loop._memtrace is not None and loop._memtrace.reports >= 2
+    assert any(m.startswith("memtrace ") and " rss " in m for m in caplog.messages)
+
+
+def test_the_role_loop_does_not_trace_by_default(monkeypatch, caplog):
+    with caplog.at_level(logging.INFO, logger="t.src"):
+        loop, code = _run_source(monkeypatch, None)
+    assert code == 0 and loop._memtrace is None
+    assert not any("memtrace" in m for m in caplog.messages)
+
+
+def test_a_bad_period_fails_the_role_with_a_clear_error(monkeypatch, caplog):
+    with caplog.at_level(logging.ERROR, logger="t.src"):
+        _, code = _run_source(monkeypatch, "soon")
+    assert code == 1 and "AVSN_MEMTRACE must be a number of seconds > 0" in caplog.text
