@@ -16,6 +16,10 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import dataclasses
+import os
+import re
+import sys
+import tempfile
 
 TRIM_PERIOD_S = 30.0
 # defaults for role processes; the user's environment wins
@@ -91,3 +95,57 @@ def rss_parts_mb(pid: int | str = "self") -> dict[str, float]:
             if key in RSS_PARTS:
                 out[key] = int(line.split()[1]) / 1024
     return out
+
+
+@dataclasses.dataclass(frozen=True)
+class PymallocStats:
+    """CPython's small-object allocator (objects up to 512 B): its 1 MiB arenas are mmapped on their
+    own, outside glibc's heap, and given back only when every object in them is gone, so a few
+    long-lived objects spread over many arenas keep them all (fragmentation)."""
+
+    arenas: int  # allocated now (1 MiB each)
+    arenas_highwater: int
+    arenas_reclaimed: int  # given back to the OS so far
+    allocated_mb: float  # bytes in allocated blocks: the live small objects
+    available_mb: float  # free blocks inside the arenas' pools
+
+
+_PYMALLOC_KEYS = {
+    "arenas allocated current": "arenas",
+    "arenas highwater mark": "arenas_highwater",
+    "arenas reclaimed": "arenas_reclaimed",
+    "bytes in allocated blocks": "allocated_mb",
+    "bytes in available blocks": "available_mb",
+}
+
+
+def pymalloc_stats() -> PymallocStats | None:
+    """``sys._debugmallocstats()`` parsed (it writes to the C stderr, captured here for the moment
+    of the call); None where the interpreter has no pymalloc or the function."""
+    fn = getattr(sys, "_debugmallocstats", None)
+    if fn is None:
+        return None
+    sys.stderr.flush()
+    with tempfile.TemporaryFile(mode="w+") as tmp:
+        saved = os.dup(2)
+        try:
+            os.dup2(tmp.fileno(), 2)
+            fn()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        tmp.seek(0)
+        text = tmp.read()
+    return parse_pymalloc_stats(text)
+
+
+def parse_pymalloc_stats(text: str) -> PymallocStats | None:
+    got: dict[str, float] = {}
+    for m in re.finditer(r"^# ([a-z ]+?)\s*=\s*([\d,]+)\s*$", text, re.MULTILINE):
+        key = _PYMALLOC_KEYS.get(m.group(1))
+        if key is not None and key not in got:
+            value = int(m.group(2).replace(",", ""))
+            got[key] = value / 2**20 if key.endswith("_mb") else value
+    if len(got) != len(_PYMALLOC_KEYS):
+        return None
+    return PymallocStats(**got)

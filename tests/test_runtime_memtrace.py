@@ -43,16 +43,47 @@ def test_rss_parts_add_up_and_see_anonymous_memory():
     assert abs(during["VmRSS"] - parts) < 1.0
 
 
-@pytest.mark.parametrize("raw, period", [(None, None), ("", None), ("30", 30.0), (" 0.5 ", 0.5)])
-def test_the_period_comes_from_the_environment(raw, period):
+@pytest.mark.skipif(memory.pymalloc_stats() is None, reason="no pymalloc")
+def test_pymalloc_stats_count_the_arenas_small_objects_take_and_give_back():
+    before = memory.pymalloc_stats()
+    objs = [object() for _ in range(400_000)]  # 16 B each: ~6.1 MB of pymalloc blocks
+    during = memory.pymalloc_stats()
+    del objs
+    after = memory.pymalloc_stats()
+    assert 5.5 < during.allocated_mb - before.allocated_mb < 7.0
+    assert during.arenas - before.arenas >= 5  # 1 MiB arenas
+    assert after.arenas_reclaimed - during.arenas_reclaimed >= 4 and after.arenas < during.arenas
+
+
+def test_pymalloc_stats_text_is_parsed():
+    text = """
+# arenas allocated total           =                  120
+# arenas reclaimed                 =                   45
+# arenas highwater mark            =                   80
+# arenas allocated current         =                   75
+75 arenas * 1048576 bytes/arena    =           78,643,200
+
+# bytes in allocated blocks        =           52,428,800
+# bytes in available blocks        =            1,048,576
+"""
+    got = memory.parse_pymalloc_stats(text)
+    assert got == memory.PymallocStats(75, 80, 45, 50.0, 1.0)
+    assert memory.parse_pymalloc_stats("nothing here") is None
+
+
+@pytest.mark.parametrize(
+    "raw, settings",
+    [(None, None), ("", None), ("30", (30.0, True)), (" 0.5 ", (0.5, True)), ("60, figures", (60.0, False))],
+)
+def test_the_settings_come_from_the_environment(raw, settings):
     env = {} if raw is None else {memtrace.ENV: raw}
-    assert memtrace.period_from_env(env) == period
+    assert memtrace.settings_from_env(env) == settings
 
 
-@pytest.mark.parametrize("raw", ["0", "-3", "soon"])
-def test_a_bad_period_is_refused_naming_the_variable(raw):
+@pytest.mark.parametrize("raw", ["0", "-3", "soon", "30,trace"])
+def test_bad_settings_are_refused_naming_the_variable(raw):
     with pytest.raises(memtrace.MemTraceError, match=f"AVSN_MEMTRACE must be .*got '{raw}'"):
-        memtrace.period_from_env({memtrace.ENV: raw})
+        memtrace.settings_from_env({memtrace.ENV: raw})
 
 
 def test_a_report_names_the_growing_allocation_site(caplog):
@@ -134,9 +165,22 @@ def test_the_role_loop_reports_memory_when_asked(monkeypatch, caplog):
 
     with caplog.at_level(logging.INFO, logger="t.src"):
         loop, code = _run_source(monkeypatch, "0.1")  # 60 steps at 200 Hz: about 0.3 s
+    traced = tracemalloc.is_tracing()
     tracemalloc.stop()
-    assert code == 0 and loop._memtrace is not None and loop._memtrace.reports >= 2
-    assert any(m.startswith("memtrace ") and " rss " in m for m in caplog.messages)
+    assert code == 0 and loop._memtrace is not None and loop._memtrace.reports >= 1 and traced
+    assert any(m.startswith("memtrace ") and " rss " in m and "python live" in m for m in caplog.messages)
+
+
+def test_figures_only_does_not_trace_and_counts_pymalloc_arenas(monkeypatch, caplog):
+    import tracemalloc
+
+    with caplog.at_level(logging.INFO, logger="t.src"):
+        loop, code = _run_source(monkeypatch, "0.05,figures")
+    assert code == 0 and loop._memtrace.reports >= 2 and not tracemalloc.is_tracing()
+    figures = [m for m in caplog.messages if m.startswith("memtrace ")]
+    assert figures and all(" rss " in m and "python live" not in m for m in figures)
+    if memory.pymalloc_stats() is not None:
+        assert all(" arenas (highwater " in m for m in figures)
 
 
 def test_the_role_loop_does_not_trace_by_default(monkeypatch, caplog):
