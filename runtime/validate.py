@@ -15,7 +15,7 @@ from typing import Any
 from avsn.config import ConfigError, from_dict
 
 from . import manifest as mf
-from . import sched
+from . import memtrace, sched
 from .layout import MAX_ROLES, Layout, LayoutError, load_layout
 from .params_check import RoleParamsError
 from .registry import RoleKindError, resolve_role_class
@@ -34,6 +34,10 @@ def validate_run(
     try:
         mf.run_dir(run_id)
     except ValueError as e:
+        raise UsageError(str(e)) from e
+    try:  # every role inherits the variable: a bad value would fail each of them after setup
+        memtrace.settings_from_env()
+    except memtrace.MemTraceError as e:
         raise UsageError(str(e)) from e
     names = [r.name for r in config.roles]
     for name in except_roles:

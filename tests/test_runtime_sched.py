@@ -3,6 +3,7 @@ process may not set it, and the benchmark's ``--scheds`` parsing."""
 
 from __future__ import annotations
 
+import logging
 import os
 import resource
 
@@ -24,6 +25,16 @@ blocks:
   bench_frame: {{writer: source, max_age_ms: 500, fields: {{image: {{dtype: uint8, shape: [8, 8, 3]}}}}}}
 {answer}
 """
+
+
+@pytest.fixture(autouse=True)
+def restore_logging():
+    """supervisor_main in this process configures the root logger (onto capsys' stderr): undo it."""
+    root = logging.getLogger()
+    handlers, level = root.handlers[:], root.level
+    yield
+    root.handlers[:] = handlers
+    root.setLevel(level)
 
 
 def write_graph(tmp_path, scheduling: str):
@@ -128,3 +139,13 @@ def test_benchmark_scheds_parse():
     for bad in ("rt", "fair:3", "fifo:x", "nice:-40"):
         with pytest.raises(ValueError):
             parse_scheduling(bad)
+
+
+def test_a_bad_memtrace_setting_exits_2_before_anything_exists(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("AVSN_RUN_DIR", str(tmp_path / "runs"))
+    monkeypatch.setenv("AVSN_MEMTRACE", "soon")
+    run_id = unique_run_id("memtrace")
+    code = supervisor_main(["start", "--config", str(write_graph(tmp_path, "{}")), "--run-id", run_id])
+    assert code == 2
+    assert "AVSN_MEMTRACE must be a number of seconds > 0" in capsys.readouterr().err
+    assert list_segments(run_id) == [] and not (tmp_path / "runs" / run_id).exists()
