@@ -14,7 +14,10 @@ roles:
     expected_hz: 10      # the status table flags a role writing below 90 % of this
     heartbeat_s: 0.5     # a fisheye frame takes ~50-70 ms on 2 cores
     startup_timeout_s: 60
-    params: {world: inspection, seed: 0}
+    # one layout for the whole run (episodes respawn rover, goal and pedestrians in it): every
+    # rebuild of a pybullet world leaks ~0.9 MB that no API gives back (docs/benchmarks.md
+    # "Memory over time"); world_seed: null builds a new layout every episode
+    params: {world: inspection, seed: 0, world_seed: 0}
   - name: frame_acquisition
     kind: frame_acquisition
     expected_hz: 10

@@ -52,7 +52,9 @@ class SimRole(Role):
     class Params:
         world: str = "inspection"  # a packaged world name or a world YAML path
         seed: int = 0  # episode seed; episode i after truncation uses seed + i
-        world_seed: int | None = None  # layout seed (None: the world YAML's own)
+        # the layout seed, fixed for the whole run; None: a new layout every episode (from its seed).
+        # Each rebuild leaks ~0.9 MB inside pybullet (docs/benchmarks.md "Memory over time")
+        world_seed: int | None = None
         config: str | None = None  # SimConfig YAML (None: the paper's defaults)
 
     @classmethod

@@ -173,3 +173,23 @@ def test_role_core_realtime_stops_on_stale_action():
         assert core.sim.rover.state.cmd_linear == 0.0  # braked to a stop within the acceleration limit
     finally:
         core.close()
+
+
+@pytest.mark.parametrize("world_seed, rebuilt", [(7, False), (None, True)])
+def test_a_fixed_world_seed_keeps_the_layout_across_episodes(world_seed, rebuilt):
+    """The default run fixes it: every pybullet rebuild leaks memory (docs/benchmarks.md)."""
+    from avsn.sim.config import EpisodeConfig, SimConfig
+    from avsn.sim.role_core import SimRoleCore
+
+    core = SimRoleCore(
+        flat_world(pedestrians=0), SimConfig(episode=EpisodeConfig(max_steps=2)), world_seed=world_seed
+    )
+    try:
+        core.start()
+        scene = core.sim.scene
+        for _ in range(3):  # the second step truncates: episode 1 starts
+            core.advance(_action(answered_frame_id=0))
+        assert core.episode_seed == 1
+        assert (core.sim.scene is not scene) == rebuilt
+    finally:
+        core.close()
