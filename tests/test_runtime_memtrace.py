@@ -3,7 +3,10 @@ AVSN_MEMTRACE diagnostic of the role loop: it names the allocation site that gro
 
 from __future__ import annotations
 
+import json
 import logging
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -45,11 +48,19 @@ def test_rss_parts_add_up_and_see_anonymous_memory():
 
 @pytest.mark.skipif(memory.pymalloc_stats() is None, reason="no pymalloc")
 def test_pymalloc_stats_count_the_arenas_small_objects_take_and_give_back():
-    before = memory.pymalloc_stats()
-    objs = [object() for _ in range(400_000)]  # 16 B each: ~6.1 MB of pymalloc blocks
-    during = memory.pymalloc_stats()
-    del objs
-    after = memory.pymalloc_stats()
+    # in a fresh interpreter: in this one, earlier tests leave free pools that new objects fill
+    code = """
+import dataclasses, json
+from avsn.runtime import memory
+before = memory.pymalloc_stats()
+objs = [object() for _ in range(400_000)]  # 16 B each: ~6.1 MB of pymalloc blocks
+during = memory.pymalloc_stats()
+del objs
+after = memory.pymalloc_stats()
+print(json.dumps([dataclasses.asdict(x) for x in (before, during, after)]))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    before, during, after = (memory.PymallocStats(**d) for d in json.loads(out.splitlines()[-1]))
     assert 5.5 < during.allocated_mb - before.allocated_mb < 7.0
     assert during.arenas - before.arenas >= 5  # 1 MiB arenas
     assert after.arenas_reclaimed - during.arenas_reclaimed >= 4 and after.arenas < during.arenas
