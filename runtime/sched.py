@@ -75,11 +75,12 @@ def permission_problem(s: Scheduling) -> str | None:
     if s.policy == "nice":
         # RLIMIT_NICE's soft limit r allows nice values down to 20 - r (sched(7))
         lowest = 20 - resource.getrlimit(resource.RLIMIT_NICE)[0]
-        if s.nice >= os.getpriority(os.PRIO_PROCESS, 0) or s.nice >= lowest:
+        now = os.getpriority(os.PRIO_PROCESS, 0)
+        if s.nice >= now or s.nice >= lowest:
             return None
         return (
             f"nice {s.nice} needs CAP_SYS_NICE or RLIMIT_NICE >= {20 - s.nice} "
-            f"(this process may go down to nice {max(lowest, os.getpriority(os.PRIO_PROCESS, 0))})"
+            f"(this process may go down to nice {max(lowest, now)})"
         )
     rtprio = resource.getrlimit(resource.RLIMIT_RTPRIO)[0]
     if rtprio >= s.fifo_priority:
@@ -108,6 +109,6 @@ def apply(s: Scheduling) -> None:
 def current() -> str:
     """The calling thread's policy in :meth:`Scheduling.describe`'s words (for status lines)."""
     if hasattr(os, "sched_getscheduler") and os.sched_getscheduler(0) == os.SCHED_FIFO:
-        return f"fifo {os.sched_getparam(0).sched_priority}"
+        return Scheduling("fifo", fifo_priority=os.sched_getparam(0).sched_priority).describe()
     nice = os.getpriority(os.PRIO_PROCESS, 0)
-    return "fair" if nice == 0 else f"nice {nice}"
+    return (Scheduling("nice", nice=nice) if nice else FAIR).describe()

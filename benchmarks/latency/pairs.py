@@ -74,6 +74,7 @@ def parse_scheduling(text: str) -> sched.Scheduling:
 def run_pair(transport, size_name, spec, n, schedule, rate_hz, wait, run_id, scheduling=sched.FAIR) -> dict:
     """One sender (this process, fair) and one receiver under ``scheduling``, as in a pipeline whose
     latency-critical readers (fusion, rl) ask for a policy while the writers stay fair."""
+    ctx = mp.get_context("spawn")
     cfg = {
         "spec": spec,
         "nbytes": spec.payload_bytes,
@@ -81,14 +82,6 @@ def run_pair(transport, size_name, spec, n, schedule, rate_hz, wait, run_id, sch
         "wait": wait,
         "scheduling": scheduling,
     }
-    out = _pair(transport, size_name, spec, n, schedule, rate_hz, cfg)
-    out["scheduling"] = scheduling.describe()
-    return out
-
-
-def _pair(transport, size_name, spec, n, schedule, rate_hz, cfg) -> dict:
-    ctx = mp.get_context("spawn")
-    wait = cfg["wait"]
     if transport == "queue":
         cfg["objs"] = (ctx.Queue(), ctx.Queue())
         semaphores.record(*cfg["objs"])  # swept by the next run / avsn-supervisor clean if we are killed
@@ -144,6 +137,7 @@ def _pair(transport, size_name, spec, n, schedule, rate_hz, cfg) -> dict:
         "schedule": schedule,
         "rate_hz": rate_hz if schedule == "paced" else None,
         "wait": wait if transport in ("blocks", "iceoryx2") else "blocking",
+        "scheduling": scheduling.describe(),
         "n": len(rtt),
         "late": late,
         "one_way_us": stats(one_way),
