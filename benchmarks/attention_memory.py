@@ -31,11 +31,6 @@ ARMS = {
 }
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:")) / 1024
-
-
 def _child(runs: int, every: int, trim: bool, inference_mode: bool, trim_every: int) -> None:
     import tracemalloc
 
@@ -63,7 +58,11 @@ def _child(runs: int, every: int, trim: bool, inference_mode: bool, trim_every: 
             memory.trim()
         if k % every == 0:
             out.append(
-                {"runs": k, "rss_mb": _rss_mb(), "traced_mb": tracemalloc.get_traced_memory()[0] / 2**20}
+                {
+                    "runs": k,
+                    "rss_mb": memory.rss_parts_mb()["VmRSS"],
+                    "traced_mb": tracemalloc.get_traced_memory()[0] / 2**20,
+                }
             )
     print(json.dumps(out))
 
