@@ -89,6 +89,14 @@ class Dreamer(nn.Module):
             ]
         self.opt = LaProp(params, o.lr, o.agc, o.eps, o.beta1, o.beta2, o.warmup)
 
+    def apply_opt_schedule(self) -> None:
+        """Set the optimizer's learning rates and warmup from the config (after loading a state
+        saved under another schedule; group 1, when present, is actor and critic at ``ac_lr``)."""
+        o = self.cfg.opt
+        for i, group in enumerate(self.opt.param_groups):
+            group["lr"] = o.ac_lr if i == 1 else o.lr
+            group["warmup"] = o.warmup
+
     # ---- small helpers -------------------------------------------------------------------------
     @staticmethod
     def feat(deter: torch.Tensor, stoch: torch.Tensor) -> torch.Tensor:

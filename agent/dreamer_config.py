@@ -152,3 +152,29 @@ def make_config(preset: str | None = "size1m", overrides: list[str] | None = Non
         data = _merge(data, table[preset])
     cfg = from_dict(DreamerConfig, data, source=f"preset {preset}")
     return override(cfg, overrides) if overrides else cfg
+
+
+# Settings a resumed run may take up from a newer preset: they change how much is replayed and
+# imagined per update and the learning-rate schedule, not the networks or the optimizer's state.
+SCHEDULE_FIELDS = ("batch_size", "batch_length", "imag_last", "opt.lr", "opt.warmup", "compile")
+
+
+def _flat(data: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in data.items():
+        out.update(_flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
+def resumable_changes(saved: DreamerConfig, current: DreamerConfig, where) -> dict[str, tuple]:
+    """``{dotted field: (saved, current)}`` for the settings that differ, all in
+    :data:`SCHEDULE_FIELDS`; any other difference is a ``ValueError`` naming ``where`` and the fields."""
+    a, b = _flat(to_dict(saved)), _flat(to_dict(current))
+    changes = {k: (a.get(k), b.get(k)) for k in sorted(a.keys() | b.keys()) if a.get(k) != b.get(k)}
+    if other := [k for k in changes if k not in SCHEDULE_FIELDS]:
+        raise ValueError(
+            f"{where}: checkpoint was trained with another DreamerConfig ("
+            + ", ".join(f"{k}: {changes[k][0]!r} there, {changes[k][1]!r} here" for k in other)
+            + "); resume with its settings"
+        )
+    return changes

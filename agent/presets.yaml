@@ -47,5 +47,10 @@ avsn:
   enc: {depth: 4, units: 64, cnn: stride, channels_last: true}
   dec: {depth: 4, units: 64, cnn: stride, channels_last: true}
   heads: {units: 64}
-  opt: {lr: 1.0e-4, ac_lr: 3.0e-5}
+  opt: {lr: 1.0e-4, ac_lr: 3.0e-5, warmup: 200}
+  # the CPU-budget schedule every learning evidence run of docs/agent/README.md used (CartPole on
+  # 2 seeds, the pixel grid): half the reference's sequence length and imagination from the last 8
+  # posterior states of each sequence; 1.1 s per update here instead of 2.5 s (docs/agent.md)
+  batch_length: 32
+  imag_last: 8
   compile: true

@@ -39,7 +39,7 @@ from avsn.config import from_dict, to_dict
 
 from .collect import SplitStep, env_slice, make_vector_env
 from .dreamer import Dreamer
-from .dreamer_config import DreamerConfig, make_config
+from .dreamer_config import DreamerConfig, make_config, resumable_changes
 from .episode_stats import EpisodeStats
 from .progress import RateMeter, StopRequest, progress_text
 from .replay import Replay
@@ -288,13 +288,12 @@ class Trainer:
         """Resume from this run's own checkpoint (it unpickles: never point it at a file from elsewhere)."""
         path = Path(path) if path else self.logdir / CHECKPOINT
         ckpt = load_resume(path, TRAIN_FORMAT, (TRAIN_VERSION,))
-        saved_cfg = from_dict(DreamerConfig, ckpt["dreamer_config"])
-        if saved_cfg != self.cfg:
-            raise ValueError(
-                f"{path}: checkpoint was trained with another DreamerConfig; resume with its settings"
-            )
+        changes = resumable_changes(from_dict(DreamerConfig, ckpt["dreamer_config"]), self.cfg, path)
+        for k, (was, now) in changes.items():  # a newer preset's schedule: taken up, and said
+            log.warning("resuming %s with %s = %r (the checkpoint was trained with %r)", path, k, now, was)
         self.agent.load_state_dict(ckpt["model"])
         self.agent.opt.load_state_dict(ckpt["optimizer"])
+        self.agent.apply_opt_schedule()  # load_state_dict restored the saved lr and warmup
         self.replay.load(path.parent / ckpt["replay_path"])
         c = ckpt["counters"]
         self.env_steps, self.grad_steps, self.episodes = c["env_steps"], c["grad_steps"], c["episodes"]

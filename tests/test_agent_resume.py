@@ -76,3 +76,32 @@ def test_run_resumes_from_logdir_and_keeps_one_metrics_history(tmp_path):
     steps = [r["env_steps"] for r in lines]
     assert steps == sorted(steps) and len(steps) == len(set(steps))  # no duplicated history
     assert steps[-1] == 60 and any(r["grad_steps"] > 0 for r in lines)
+
+
+def test_resume_takes_up_a_new_schedule_and_refuses_a_new_network(tmp_path, caplog):
+    a = Trainer(config(tmp_path))
+    for _ in range(12):
+        a.iterate()
+    a.save()
+
+    cfg = config(tmp_path)
+    cfg.overrides = ["opt.warmup=50", "opt.lr=2.5e-4", "batch_length=4", "imag_last=2"]
+    b = Trainer(cfg)
+    with caplog.at_level("WARNING", logger="avsn.agent"):
+        b.load()
+    assert (b.env_steps, b.grad_steps) == (a.env_steps, a.grad_steps)
+    # the saved optimizer state is kept, its schedule is the new config's
+    assert all(g["lr"] == 2.5e-4 and g["warmup"] == 50 for g in b.agent.opt.param_groups)
+    st_a, st_b = list(a.agent.opt.state.values()), list(b.agent.opt.state.values())
+    assert all(torch.equal(x["nu"], y["nu"]) for x, y in zip(st_a, st_b, strict=True))
+    said = caplog.text
+    assert "opt.lr = 0.00025" in said and "batch_length = 4" in said and "imag_last = 2" in said
+    steps = b.grad_steps
+    for _ in range(4):
+        b.iterate()
+    assert b.grad_steps > steps  # it trains on at the new batch length
+
+    cfg = config(tmp_path)
+    cfg.overrides = ["opt.warmup=0", "rssm.deter=48"]
+    with pytest.raises(ValueError, match=r"rssm\.deter: 16 there, 48 here"):
+        Trainer(cfg).load()
