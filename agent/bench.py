@@ -110,22 +110,38 @@ DESIGNS = {
 }
 
 
-def bench_designs(b: int, t: int, repeats: int, warmup: int) -> dict:
-    """Full update on the AVSN observation per CNN design, in one process (same machine state)."""
+# the avsn preset's schedule (batch 16 x 32, imagination from the last 8 states) against the
+# reference's (16 x 64, from every state) on the same network
+SCHEDULES = {
+    "reference_schedule": ("avsn", ["batch_length=64", "imag_last=0"]),
+    "avsn_preset": ("avsn", []),
+}
+
+
+def bench_designs(b: int | None, t: int | None, repeats: int, warmup: int, variants=DESIGNS) -> dict:
+    """Full update on the AVSN observation per variant (preset, overrides), in one process (same
+    machine state), at batch ``b x t`` (None: the variant's own)."""
+    shape = [f"batch_size={b}", f"batch_length={t}"] if b and t else []
     out = {}
-    for name, (preset, overrides) in DESIGNS.items():
+    for name, (preset, overrides) in variants.items():
         t0 = time.perf_counter()
         torch.manual_seed(0)
-        cfg = make_config(preset, [f"batch_size={b}", f"batch_length={t}", *overrides])
+        cfg = make_config(preset, [*shape, *overrides])
         agent = Dreamer(obs_spec(avsn_space()), 180, cfg)
-        batch = random_batch(agent.spec, 180, b, t)
+        batch = random_batch(agent.spec, 180, cfg.batch_size, cfg.batch_length)
         agent.train_step(batch)  # compiles when the preset asks for it
         first_s = time.perf_counter() - t0
         wm = _median_time(
             lambda agent=agent, batch=batch: agent.train_step(batch, imagine=False), repeats, warmup
         )
         full = _median_time(lambda agent=agent, batch=batch: agent.train_step(batch), repeats, warmup)
-        out[name] = {"wm_s": wm, "full_s": full, **({"compile_s": first_s} if cfg.compile else {})}
+        out[name] = {
+            "batch": [cfg.batch_size, cfg.batch_length],
+            "imag_last": cfg.imag_last,
+            "wm_s": wm,
+            "full_s": full,
+            **({"compile_s": first_s} if cfg.compile else {}),
+        }
     return out
 
 
@@ -172,6 +188,12 @@ def main(argv: list[str] | None = None) -> int:
         help="time the AVSN observation's update with the reference 2024 CNN and with the AVSN preset "
         "(strided CNN, channels_last, compiled world model) side by side",
     )
+    p.add_argument(
+        "--schedules",
+        action="store_true",
+        help="time the AVSN preset's update with its schedule (16 x 32, imagination from the last 8 "
+        "states) and with the reference's (16 x 64, from every state) side by side",
+    )
     p.add_argument("--json", default=None, help="write the results to this file")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -185,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     if args.designs:
         res["designs"] = bench_designs(args.batch, args.length, args.repeats, args.warmup)
+    if args.schedules:
+        res["schedules"] = bench_designs(None, None, args.repeats, args.warmup, SCHEDULES)
     n = max(50, 20 * args.repeats)
     res["policy_cartpole"] = bench_policy(cartpole_space(), 2, args.preset, n, 10, args.compile)
     res["policy_avsn"] = bench_policy(avsn_space(), 180, args.preset, n, 10, args.compile)
@@ -197,14 +221,17 @@ def main(argv: list[str] | None = None) -> int:
                 f"full update {r['full_steps_per_s']:.2f} steps/s ({r['full_s'] * 1e3:.0f} ms), "
                 f"actor-critic share {r['ac_s'] * 1e3:.0f} ms, {r['params']:,} parameters"
             )
-    for name, r in res.get("designs", {}).items():
-        extra = f" (compile {r['compile_s']:.0f} s)" if "compile_s" in r else ""
-        wm_ms, full_ms = r["wm_s"] * 1e3, r["full_s"] * 1e3
-        print(f"  AVSN update, {name}: world model {wm_ms:.0f} ms, full update {full_ms:.0f} ms{extra}")
-    if "designs" in res:
-        d = res["designs"]
-        ratio = d["reference_2024"]["full_s"] / d["avsn_preset"]["full_s"]
-        print(f"  ratio reference / avsn preset: full update {ratio:.2f}x")
+    for kind, base in (("designs", "reference_2024"), ("schedules", "reference_schedule")):
+        for name, r in res.get(kind, {}).items():
+            extra = f" (compile {r['compile_s']:.0f} s)" if "compile_s" in r else ""
+            wm_ms, full_ms = r["wm_s"] * 1e3, r["full_s"] * 1e3
+            shape = f"{r['batch'][0]} x {r['batch'][1]}, imag_last {r['imag_last']}"
+            times = f"world model {wm_ms:.0f} ms, full update {full_ms:.0f} ms{extra}"
+            print(f"  AVSN update, {name} ({shape}): {times}")
+        if kind in res:
+            d = res[kind]
+            ratio = d[base]["full_s"] / d["avsn_preset"]["full_s"]
+            print(f"  ratio {base} / avsn preset: full update {ratio:.2f}x")
     for name in ("policy_cartpole", "policy_avsn"):
         r = res[name]
         extra = ""
