@@ -1,0 +1,51 @@
+"""What a stage of the curriculum pays a policy that can drive, and one that cannot: the lines a
+learning curve of that stage is read against (README.md here).
+
+    python docs/results/curriculum_av/yardstick.py goal_seek_scan --steps 3000 --seed 1
+    python docs/results/curriculum_av/yardstick.py random --steps 3000 --seed 1
+
+Runs the policy in the first stage's environment (Inspection, 30 % of its obstacles, no pedestrians,
+heat off, 207 s goal timeouts) and prints one JSON line: the reward per step, each reward term per
+step, goals reached and timeouts. ``goal_seek_scan`` (agent/scripted.py) steers on the LiDAR, which
+the agent does not see; it is a yardstick, not a bound.
+"""
+
+import argparse
+import json
+
+from avsn.agent.policy import load_policy
+from avsn.envs.sources import EnvSource
+
+STAGE_1 = dict(num_pedestrians=0, density_scale=0.3, world_seed=0)
+ENV = {"heat": "none", "camera": "fast", "detector": "sim", "depth": "sim"}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("policy", help="a name in avsn.registry.POLICIES (goal_seek_scan, random, nav2, ...)")
+    p.add_argument("--steps", type=int, default=3000)
+    p.add_argument("--seed", type=int, default=1)
+    args = p.parse_args()
+    source = EnvSource("inspection", **STAGE_1, env_kwargs=ENV)
+    policy = load_policy(args.policy, **({"seed": args.seed} if args.policy == "random" else {}))
+    inputs, _ = source.reset(args.seed)
+    policy.reset()
+    terms: dict[str, float] = {}
+    goals = timeouts = 0
+    for _ in range(args.steps):
+        inputs, info = source.step(policy.act(inputs))
+        for name, value in info["reward_terms"].items():
+            terms[name] = terms.get(name, 0.0) + value
+        goals += bool(info["events"].get("goal_reached"))
+        if info["events"].get("timed_out"):
+            timeouts += 1
+            policy.reset()
+    source.close()
+    per_step = {name: round(v / args.steps, 4) for name, v in terms.items()}
+    head = {"policy": args.policy, "steps": args.steps, "seed": args.seed}
+    head.update(goals=goals, timeouts=timeouts)
+    print(json.dumps({**head, "reward_per_step": per_step["total"], "terms_per_step": per_step}))
+
+
+if __name__ == "__main__":
+    main()
