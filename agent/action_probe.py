@@ -8,6 +8,14 @@ ignores the action gives the actor nothing to learn from (every imagined advanta
 which is where the first AVSN curriculum attempt stood after 1.2k updates
 (docs/results/curriculum_av).
 
+Second, what the posterior state carries (:func:`posterior_reads`): on sequences from the replay,
+how much of each non-image observation key the decoder recovers from the posterior state (R^2 in
+the decoder's symlog space for vectors, accuracy against always guessing the commonest class for
+discrete keys), how much of the reward the reward head recovers, and, as the ceiling, how much a
+least-squares fit recovers from the step's own observation vectors. A reward that the step's
+observation explains but the reward head does not is a world model that has not yet learned to
+read its inputs.
+
 The checkpoint is the run's own resume checkpoint (it unpickles): point this only at a run folder
 this machine's training wrote.
 """
@@ -30,6 +38,7 @@ from avsn.config import from_dict
 
 from .dreamer import Dreamer
 from .dreamer_config import DreamerConfig
+from .nets import symlog
 from .spaces import action_size, obs_spec
 from .trainer import CHECKPOINT, REPLAY, TRAIN_FORMAT, TRAIN_VERSION
 
@@ -63,6 +72,63 @@ def replay_means(replay_path: Path, groups: dict[str, np.ndarray]) -> dict[str, 
     return {name: [float(nxt[g[act] == k].mean()) for k in np.unique(g)] for name, g in groups.items()}
 
 
+def replay_windows(replay_path: Path, count: int, length: int, rng: np.random.Generator) -> dict:
+    """``count`` windows [B, T] of every stored key, in time order (a wrapped ring starts at ``pos``)."""
+    with np.load(replay_path) as z:
+        data = {k[len("data/") :]: z[k] for k in z.files if k.startswith("data/")}
+        filled, slots, pos = int(z["filled"]), int(z["slots"]), int(z["pos"])
+    oldest = pos if filled == slots else 0
+    env = rng.integers(0, next(iter(data.values())).shape[0], count)
+    start = rng.integers(0, filled - length + 1, count)
+    idx = (oldest + start[:, None] + np.arange(length)[None]) % filled
+    return {k: v[env[:, None], idx] for k, v in data.items()}
+
+
+def _r2(pred: np.ndarray, target: np.ndarray) -> float | None:
+    """1 - SSE / total variance, pooled over the trailing dimensions of [N, D]."""
+    var = ((target - target.mean(0)) ** 2).sum()
+    return float(1.0 - ((pred - target) ** 2).sum() / var) if var > 0 else None  # None: constant
+
+
+def posterior_reads(agent: Dreamer, batch: dict[str, np.ndarray]) -> dict:
+    """What the decoder and the reward head recover from the posterior state of replayed sequences."""
+    b, t = batch["is_first"].shape
+    tb = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in batch.items()}
+    flat = {k: tb[k].reshape(b * t, *tb[k].shape[2:]) for k in agent.spec}
+    actions = tb["action"].long()
+    prevact = agent.onehot(torch.cat([torch.zeros_like(actions[:, :1]), actions[:, :-1]], 1))
+    with torch.no_grad():
+        tokens = agent.encoder(flat).reshape(b, t, -1)
+        deter, stoch, _ = agent.rssm.observe(tokens, prevact, tb["is_first"].bool())
+        deter, stoch = deter.reshape(b * t, -1), stoch.reshape(b * t, *stoch.shape[2:])
+        pred = agent.decoder(deter, stoch.flatten(1))
+        reward = agent.value(agent.reward, agent.feat(deter, stoch)).pred().numpy()
+    keys, inputs = {}, []
+    for k, key in agent.spec.items():
+        if key.kind == "image":
+            continue
+        if key.kind == "discrete":
+            target = flat[k].long().numpy()
+            majority = np.bincount(target, minlength=key.classes).max() / target.size
+            accuracy = float((pred[k].argmax(-1).numpy() == target).mean())
+            keys[k] = {"accuracy": accuracy, "majority": float(majority)}
+            inputs.append(np.eye(key.classes)[target])
+        else:
+            target = symlog(flat[k].float().reshape(b * t, -1)).numpy()
+            keys[k] = {"r2": _r2(pred[k].numpy(), target)}
+            inputs += [target, np.abs(target)]  # |x| too: a penalty on |omega| is not linear in omega
+    y = batch["reward"].reshape(-1).astype(np.float64)
+    x = np.concatenate([*inputs, np.ones((b * t, 1))], 1)
+    half = b * t // 2  # fitted on one half, scored on the other
+    coef, *_ = np.linalg.lstsq(x[:half], y[:half], rcond=None)
+    return {
+        "sequences": [b, t],
+        "keys": keys,
+        "reward_head_r2": _r2(reward, y),
+        "reward_linear_in_observation_r2": _r2(x[half:] @ coef, y[half:]),
+    }
+
+
 def probe(run_dir: Path) -> dict:
     ckpt = load_resume(run_dir / CHECKPOINT, TRAIN_FORMAT, (TRAIN_VERSION,))
     tcfg = ckpt["train_config"]
@@ -91,7 +157,14 @@ def probe(run_dir: Path) -> dict:
     }
     if (run_dir / REPLAY).exists():
         out["replay_by_group"] = replay_means(run_dir / REPLAY, groups)
+        length = min(agent.cfg.batch_length, int(np.load(run_dir / REPLAY)["filled"]))
+        batch = replay_windows(run_dir / REPLAY, 32, length, np.random.default_rng(0))
+        out["posterior_reads"] = posterior_reads(agent, batch)
     return out
+
+
+def _fmt_r2(r2: float | None) -> str:
+    return "- (constant in the sample)" if r2 is None else f"{r2:.3f}"
 
 
 def render(res: dict) -> str:
@@ -103,6 +176,20 @@ def render(res: dict) -> str:
         if "replay_by_group" in res:
             data = res["replay_by_group"][name]
             lines.append(f"  replay,    mean by {name}: {' '.join(f'{v:.3f}' for v in data)}")
+    if reads := res.get("posterior_reads"):
+        b, t = reads["sequences"]
+        lines.append(f"what the posterior state carries ({b} x {t} replayed steps):")
+        for k, r in reads["keys"].items():
+            if "r2" in r:
+                lines.append(f"  {k}: decoder R2 {_fmt_r2(r['r2'])}")
+            else:
+                lines.append(
+                    f"  {k}: decoder accuracy {r['accuracy']:.3f} (commonest class {r['majority']:.3f})"
+                )
+        lines.append(
+            f"  reward: reward head R2 {_fmt_r2(reads['reward_head_r2'])}; a linear fit on the step's "
+            f"own observation vectors, held out: R2 {_fmt_r2(reads['reward_linear_in_observation_r2'])}"
+        )
     return "\n".join(lines)
 
 

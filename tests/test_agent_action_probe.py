@@ -4,7 +4,7 @@ run folder end to end."""
 import numpy as np
 
 from avsn import action_codec
-from avsn.agent.action_probe import action_groups, main, probe, replay_means
+from avsn.agent.action_probe import action_groups, main, posterior_reads, probe, replay_means, replay_windows
 from avsn.agent.trainer import TrainConfig, Trainer
 
 
@@ -44,3 +44,29 @@ def test_probe_of_a_run_folder(tmp_path, capsys):
     assert res["replay_by_group"]["action"] == [1.0, 1.0]  # CartPole pays 1 per step
     assert main([str(tmp_path)]) == 0 and "std across actions" in capsys.readouterr().out
     assert main([str(tmp_path / "nope")]) == 2
+
+
+def test_replay_windows_follow_time_order_across_the_rings_wrap(tmp_path):
+    # one stream of 6 slots, wrapped: the oldest step is at pos 4, so time order is slots 4,5,0,1,2,3
+    step = np.array([[2, 3, 4, 5, 0, 1]])  # the time index stored in each slot
+    path = tmp_path / "replay.npz"
+    np.savez(path, **{"data/step": step}, pos=np.array(4), filled=np.array(6), slots=np.array(6))
+    win = replay_windows(path, 50, 3, np.random.default_rng(0))["step"]
+    assert win.shape == (50, 3) and (np.diff(win, axis=1) == 1).all()  # consecutive in time
+
+
+def test_posterior_reads_score_the_reward_against_the_observation(tmp_path):
+    cfg = TrainConfig(env="CartPole-v1", envs=2, preset="tiny", train_ratio=16.0, prefill=16,
+                      replay_size=500, logdir=str(tmp_path), progress=False, log_every=20)  # fmt: skip
+    tr = Trainer(cfg)
+    tr.run(until_steps=40)
+    tr.close()
+    batch = replay_windows(tmp_path / "replay.npz", 8, 8, np.random.default_rng(1))
+    (key,) = tr.agent.spec  # CartPole's one vector
+    # a reward that is exactly a spin penalty on the observation: -2 |x_3| (x_3: pole angular velocity)
+    batch["reward"] = (-2.0 * np.abs(batch[key][..., 3])).astype(np.float32)
+    reads = posterior_reads(tr.agent, batch)
+    assert reads["sequences"] == [8, 8] and set(reads["keys"]) == {key}
+    # symlog(x) and |symlog(x)| are nearly x and |x| for these small values: the fit is close to exact
+    assert reads["reward_linear_in_observation_r2"] > 0.95
+    assert reads["reward_head_r2"] < 0.5  # 40 env steps of training have not learned it
