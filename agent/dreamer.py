@@ -31,9 +31,9 @@ from torch import nn
 
 from . import losses as L
 from .distributions import Categorical, TwoHot, binary_logp, sample_unimix, symexp_bins
-from .dreamer_config import DreamerConfig
+from .dreamer_config import DreamerConfig, OptConfig
 from .nets import MLP, Linear
-from .optim import LaProp
+from .optim import LaProp, regroup_state
 from .returns import PercentileNormalizer
 from .rssm import RSSM, Decoder, Encoder
 from .spaces import ObsKey
@@ -79,23 +79,37 @@ class Dreamer(nn.Module):
         }
         if cfg.compile:
             self.train_fns = {k: torch.compile(f, dynamic=False) for k, f in self.train_fns.items()}
-        params = [p for n, p in self.named_parameters() if not n.startswith("slow_critic.")]
         o = cfg.opt
-        if o.ac_lr is not None:  # two groups: the world model at lr, actor and critic at ac_lr
-            ac = {id(p) for m in (self.actor, self.critic) for p in m.parameters()}
-            params = [
-                {"params": [p for p in params if id(p) not in ac]},
-                {"params": [p for p in params if id(p) in ac], "lr": o.ac_lr},
-            ]
-        self.opt = LaProp(params, o.lr, o.agc, o.eps, o.beta1, o.beta2, o.warmup)
+        named = dict(self.named_parameters())
+        groups = [{"params": [named[n] for n in names]} for names in self.opt_groups(o).values()]
+        self.opt = LaProp(groups, o.lr, o.agc, o.eps, o.beta1, o.beta2, o.warmup)
+        self.apply_opt_schedule()
+
+    def opt_groups(self, o: OptConfig) -> dict[str, list[str]]:
+        """Parameter names per optimizer group under ``o``: the world model at ``lr``; actor and
+        critic at ``ac_lr`` and the reward head at ``reward_lr`` in groups of their own when set."""
+        own = {"ac": (o.ac_lr, ("actor.", "critic.")), "reward": (o.reward_lr, ("reward.",))}
+        groups: dict[str, list[str]] = {"wm": []}
+        for name, _ in self.named_parameters():
+            if name.startswith("slow_critic."):
+                continue
+            role = next((r for r, (lr, pre) in own.items() if lr is not None and name.startswith(pre)), "wm")
+            groups.setdefault(role, []).append(name)
+        return groups
 
     def apply_opt_schedule(self) -> None:
-        """Set the optimizer's learning rates and warmup from the config (after loading a state
-        saved under another schedule; group 1, when present, is actor and critic at ``ac_lr``)."""
+        """Set each group's learning rate and warmup from the config (after loading a state saved
+        under another schedule)."""
         o = self.cfg.opt
-        for i, group in enumerate(self.opt.param_groups):
-            group["lr"] = o.ac_lr if i == 1 else o.lr
-            group["warmup"] = o.warmup
+        rates = {"wm": o.lr, "ac": o.ac_lr, "reward": o.reward_lr}
+        for role, group in zip(self.opt_groups(o), self.opt.param_groups, strict=True):
+            group["lr"], group["warmup"] = rates[role], o.warmup
+
+    def load_opt_state(self, state: dict, saved: OptConfig) -> None:
+        """Load an optimizer state saved with the groups of ``saved`` (the checkpoint's settings),
+        moving each parameter's moments to its group under the current settings."""
+        self.opt.load_state_dict(regroup_state(state, self.opt_groups(saved), self.opt_groups(self.cfg.opt)))
+        self.apply_opt_schedule()
 
     # ---- small helpers -------------------------------------------------------------------------
     @staticmethod

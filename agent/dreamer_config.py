@@ -80,6 +80,10 @@ class OptConfig:
     # the actor's and critic's learning rate; None: ``lr`` for every parameter (the 2024 reference).
     # The 2023 paper trains the world model at 1e-4 and actor and critic at 3e-5.
     ac_lr: float | None = None
+    # the reward head's learning rate; None: ``lr``. The two-hot reward head starts at zero and
+    # LaProp moves each weight at most about lr per update: at 1e-4 it stayed at the reward's
+    # marginal for 1000s of updates while the features already carried the reward (docs/agent.md)
+    reward_lr: float | None = None
     agc: float = 0.3
     eps: float = 1e-20
     beta1: float = 0.9
@@ -155,8 +159,18 @@ def make_config(preset: str | None = "size1m", overrides: list[str] | None = Non
 
 
 # Settings a resumed run may take up from a newer preset: they change how much is replayed and
-# imagined per update and the learning-rate schedule, not the networks or the optimizer's state.
-SCHEDULE_FIELDS = ("batch_size", "batch_length", "imag_last", "opt.lr", "opt.warmup", "compile")
+# imagined per update and the learning rates, not the networks (the optimizer's moments are
+# regrouped by parameter name when a group's rate appears or goes: Dreamer.load_opt_state).
+SCHEDULE_FIELDS = (
+    "batch_size",
+    "batch_length",
+    "imag_last",
+    "opt.lr",
+    "opt.ac_lr",
+    "opt.reward_lr",
+    "opt.warmup",
+    "compile",
+)
 
 
 def _flat(data: dict, prefix: str = "") -> dict:

@@ -65,3 +65,31 @@ class LaProp(torch.optim.Optimizer):
             torch._foreach_add_(params, mus, alpha=-lr / (1.0 - b1**k))
             group["count"] = group.get("count", 0) + 1
         return None
+
+
+def regroup_state(state: dict, old: dict[str, list[str]], new: dict[str, list[str]]) -> dict:
+    """An optimizer ``state_dict`` saved with the parameter groups ``old`` (group name -> parameter
+    names, in order), rearranged for the groups ``new`` over the same parameters. Each parameter's
+    moments follow it; a new group takes its hyperparameters and update count (the warmup clock)
+    from the old group of its first parameter, its count the highest among its parameters' old groups."""
+    if old == new:
+        return state
+    groups = state["param_groups"]
+    if [len(g["params"]) for g in groups] != [len(names) for names in old.values()]:
+        raise ValueError("optimizer state: its parameter groups do not match the checkpoint's settings")
+    if sorted(n for v in old.values() for n in v) != sorted(n for v in new.values() for n in v):
+        raise ValueError("optimizer state: the regrouped parameters are not the saved ones")
+    where = {}  # parameter name -> (its saved group, its saved index)
+    for g, names in zip(groups, old.values(), strict=True):
+        where.update({n: (g, i) for n, i in zip(names, g["params"], strict=True)})
+    moments, out, k = {}, [], 0
+    for names in new.values():
+        sources = [where[n][0] for n in names]
+        group = {**sources[0], "count": max(g.get("count", 0) for g in sources), "params": []}
+        for n in names:
+            if where[n][1] in state["state"]:
+                moments[k] = state["state"][where[n][1]]
+            group["params"].append(k)
+            k += 1
+        out.append(group)
+    return {"state": moments, "param_groups": out}

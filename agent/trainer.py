@@ -288,12 +288,12 @@ class Trainer:
         """Resume from this run's own checkpoint (it unpickles: never point it at a file from elsewhere)."""
         path = Path(path) if path else self.logdir / CHECKPOINT
         ckpt = load_resume(path, TRAIN_FORMAT, (TRAIN_VERSION,))
-        changes = resumable_changes(from_dict(DreamerConfig, ckpt["dreamer_config"]), self.cfg, path)
+        saved_cfg = from_dict(DreamerConfig, ckpt["dreamer_config"])
+        changes = resumable_changes(saved_cfg, self.cfg, path)
         for k, (was, now) in changes.items():  # a newer preset's schedule: taken up, and said
             log.warning("resuming %s with %s = %r (the checkpoint was trained with %r)", path, k, now, was)
         self.agent.load_state_dict(ckpt["model"])
-        self.agent.opt.load_state_dict(ckpt["optimizer"])
-        self.agent.apply_opt_schedule()  # load_state_dict restored the saved lr and warmup
+        self.agent.load_opt_state(ckpt["optimizer"], saved_cfg.opt)
         self.replay.load(path.parent / ckpt["replay_path"])
         c = ckpt["counters"]
         self.env_steps, self.grad_steps, self.episodes = c["env_steps"], c["grad_steps"], c["episodes"]

@@ -62,3 +62,22 @@ def test_ac_lr_gives_actor_and_critic_their_own_learning_rate():
     assert len(lr_of) == sum(1 for n in named if not n.startswith("slow_critic."))
     one = Dreamer(obs_spec(cartpole_space()), 2, make_config("tiny", ["opt.lr=1e-4"]))
     assert [g["lr"] for g in one.opt.param_groups] == [1e-4]  # the 2024 reference: one lr
+
+
+def test_regroup_state_moves_each_parameters_moments_by_name():
+    from avsn.agent.optim import regroup_state
+
+    state = {
+        "state": {0: {"nu": "a"}, 1: {"nu": "b"}, 2: {"nu": "c"}},
+        "param_groups": [{"lr": 1.0, "count": 7, "params": [0, 1]}, {"lr": 2.0, "count": 5, "params": [2]}],
+    }
+    old = {"wm": ["enc", "reward"], "ac": ["actor"]}
+    new = {"wm": ["enc"], "reward": ["reward"], "ac": ["actor"]}
+    out = regroup_state(state, old, new)
+    assert out["state"] == {0: {"nu": "a"}, 1: {"nu": "b"}, 2: {"nu": "c"}}
+    assert [g["params"] for g in out["param_groups"]] == [[0], [1], [2]]
+    assert [(g["lr"], g["count"]) for g in out["param_groups"]] == [(1.0, 7), (1.0, 7), (2.0, 5)]
+    back = regroup_state(out, new, {"wm": ["enc", "reward", "actor"]})
+    assert back["param_groups"][0]["params"] == [0, 1, 2] and back["param_groups"][0]["count"] == 7
+    with pytest.raises(ValueError, match="not the saved ones"):
+        regroup_state(state, old, {"wm": ["enc", "reward"], "ac": ["critic"]})

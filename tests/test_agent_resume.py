@@ -105,3 +105,32 @@ def test_resume_takes_up_a_new_schedule_and_refuses_a_new_network(tmp_path, capl
     cfg.overrides = ["opt.warmup=0", "rssm.deter=48"]
     with pytest.raises(ValueError, match=r"rssm\.deter: 16 there, 48 here"):
         Trainer(cfg).load()
+
+
+def test_resume_regroups_the_optimizer_when_a_group_rate_appears(tmp_path):
+    cfg = config(tmp_path)
+    cfg.overrides = ["opt.warmup=0", "opt.ac_lr=3.0e-5"]  # two groups: world model, actor + critic
+    a = Trainer(cfg)
+    for _ in range(12):
+        a.iterate()
+    a.save()
+    saved = {
+        n: a.agent.opt.state[p]["nu"].clone() for n, p in a.agent.named_parameters() if p in a.agent.opt.state
+    }
+
+    cfg = config(tmp_path)
+    cfg.overrides = ["opt.warmup=0", "opt.ac_lr=3.0e-5", "opt.reward_lr=1.0e-3"]  # the reward head apart
+    b = Trainer(cfg)
+    b.load()
+    groups = b.agent.opt.param_groups
+    assert [g["lr"] for g in groups] == [b.cfg.opt.lr, 1.0e-3, 3.0e-5]  # world model, reward, actor-critic
+    reward_params = {id(p) for p in b.agent.reward.parameters()}
+    assert {id(p) for p in groups[1]["params"]} == reward_params
+    assert all(g["count"] == a.grad_steps for g in groups)  # the warmup clock carries over
+    for n, p in b.agent.named_parameters():  # every parameter's moments followed it by name
+        if n in saved:
+            assert torch.equal(b.agent.opt.state[p]["nu"], saved[n]), n
+    steps = b.grad_steps
+    for _ in range(4):
+        b.iterate()
+    assert b.grad_steps > steps

@@ -14,6 +14,7 @@ machine.
 """
 
 import argparse
+import copy
 import importlib
 import time
 
@@ -23,6 +24,7 @@ import torch
 
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
+from avsn.agent.optim import LaProp
 from avsn.agent.replay import Replay
 from avsn.agent.spaces import obs_spec
 
@@ -35,6 +37,10 @@ def main() -> None:
     p.add_argument("--lr", default="1e-4")
     p.add_argument("--standardize", action="store_true")
     p.add_argument("--set", action="append", default=[], help="a DreamerV3 setting KEY=VALUE")
+    p.add_argument("--reward-lr", type=float, help="the reward head's own learning rate")
+    p.add_argument(
+        "--refit", action="store_true", help="at the end, fit a copy of the reward head on frozen features"
+    )
     args = p.parse_args()
     torch.set_num_threads(1)
     ckpt = torch.load(f"{args.run}/checkpoint.pt", weights_only=False)
@@ -57,6 +63,14 @@ def main() -> None:
     torch.manual_seed(0)
     cfg = make_config("avsn", ["compile=false", f"opt.lr={args.lr}", *args.set])
     model = Dreamer(kept, 180, cfg)
+    if args.reward_lr:
+        head = {id(q) for q in model.reward.parameters()}
+        rest = [
+            q for n, q in model.named_parameters() if not n.startswith("slow_critic.") and id(q) not in head
+        ]
+        groups = [{"params": rest}, {"params": list(model.reward.parameters()), "lr": args.reward_lr}]
+        o = cfg.opt
+        model.opt = LaProp(groups, o.lr, o.agc, o.eps, o.beta1, o.beta2, o.warmup)
     rng = np.random.default_rng(0)
     t0 = time.time()
     for i in range(args.updates):
@@ -69,6 +83,44 @@ def main() -> None:
             shown = {k.split("/")[-1]: round(v, 3) for k, v in metrics.items()
                      if k.startswith("loss/rec") or k in ("loss/rew", "loss/dyn")}  # fmt: skip
             print(i, shown, f"{time.time() - t0:.0f}s", flush=True)
+    if args.refit:
+        refit(model, {k: torch.from_numpy(v) for k, v in replay.sample(32, cfg.batch_length, rng).items()})
+
+
+def refit(model: Dreamer, batch: dict) -> None:
+    """R^2 of the reward from frozen posterior features: the trained head, and a copy fitted 300
+    steps at lr 1e-3 on one half of the batch (scored on the other half)."""
+    b, t = batch["is_first"].shape
+    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in model.spec}
+    acts = batch["action"].long()
+    prev = model.onehot(torch.cat([torch.zeros_like(acts[:, :1]), acts[:, :-1]], 1))
+    with torch.no_grad():
+        deter, stoch, _ = model.rssm.observe(
+            model.encoder(flat).reshape(b, t, -1), prev, batch["is_first"].bool()
+        )
+        feat = model.feat(deter, stoch).reshape(b * t, -1)
+    y = batch["reward"].reshape(-1).float()
+    half = b * t // 2
+
+    def r2(pred, target):
+        return float(1 - ((pred - target) ** 2).sum() / ((target - target.mean()) ** 2).sum())
+
+    with torch.no_grad():
+        print(
+            "trained reward head, R2", round(r2(model.value(model.reward, feat[half:]).pred(), y[half:]), 3)
+        )
+    head = copy.deepcopy(model.reward)
+    opt = LaProp(head.parameters(), lr=1e-3, warmup=0)
+    for _ in range(300):
+        loss = model.value(head, feat[:half]).loss(y[:half]).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        print(
+            "reward head copy refitted 300 steps, held-out R2",
+            round(r2(model.value(head, feat[half:]).pred(), y[half:]), 3),
+        )
 
 
 if __name__ == "__main__":
