@@ -47,7 +47,8 @@ avsn:
   enc: {depth: 4, units: 64, cnn: stride, channels_last: true}
   dec: {depth: 4, units: 64, cnn: stride, channels_last: true}
   heads: {units: 64}
-  opt: {lr: 1.0e-4, ac_lr: 3.0e-5, warmup: 200}
+  # the reward head at its own 1e-3 (docs/agent.md, "When the learning does not come")
+  opt: {lr: 1.0e-4, ac_lr: 3.0e-5, reward_lr: 1.0e-3, warmup: 200}
   # the CPU-budget schedule every learning evidence run of docs/agent/README.md used (CartPole on
   # 2 seeds, the pixel grid): half the reference's sequence length and imagination from the last 8
   # posterior states of each sequence; 1.1 s per update here instead of 2.5 s (docs/agent.md)
