@@ -57,6 +57,14 @@ class DecoderConfig:
     bspace: int = 8
     cnn: str = "pool"
     channels_last: bool = False
+    # "shared": one MLP for all vector and discrete keys, then a linear head per key (the
+    # reference); "per_key": an MLP per key, so that no key's loss shapes the features of another
+    # (an all-zero 192-D heat vector flattened the shared MLP's output: docs/agent.md)
+    vector_trunk: str = "shared"
+
+    def __post_init__(self):
+        if self.vector_trunk not in ("shared", "per_key"):
+            raise ValueError(f"dec.vector_trunk: expected 'shared' or 'per_key', got {self.vector_trunk!r}")
 
 
 @dataclass

@@ -45,7 +45,9 @@ tiny:
 avsn:
   rssm: {deter: 512, hidden: 64, classes: 4}
   enc: {depth: 4, units: 64, cnn: stride, channels_last: true}
-  dec: {depth: 4, units: 64, cnn: stride, channels_last: true}
+  # an MLP per vector key in the decoder: with one shared MLP the all-zero heat vector of the first
+  # stages flattened its output and nothing else was decoded (docs/agent.md)
+  dec: {depth: 4, units: 64, cnn: stride, channels_last: true, vector_trunk: per_key}
   heads: {units: 64}
   # the reward head at its own 1e-3 (docs/agent.md, "When the learning does not come")
   opt: {lr: 1.0e-4, ac_lr: 3.0e-5, reward_lr: 1.0e-3, warmup: 200}

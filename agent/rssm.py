@@ -89,7 +89,15 @@ class Decoder(nn.Module):
         self.spec = spec
         self.flat_keys = _flat_keys(spec)
         self.img_keys = _image_keys(spec)
-        if self.flat_keys:
+        self.per_key = cfg.vector_trunk == "per_key"
+        if self.flat_keys and self.per_key:
+            self.mlps = nn.ModuleDict(
+                {k: MLP(deter + stoch_flat, cfg.layers, cfg.units) for k in self.flat_keys}
+            )
+            self.heads = nn.ModuleDict(
+                {k: Linear(self.mlps[k].out_features, spec[k].size) for k in self.flat_keys}
+            )
+        elif self.flat_keys:
             self.mlp = MLP(deter + stoch_flat, cfg.layers, cfg.units)
             self.heads = nn.ModuleDict(
                 {k: Linear(self.mlp.out_features, spec[k].size) for k in self.flat_keys}
@@ -103,8 +111,12 @@ class Decoder(nn.Module):
         """Predictions: vectors in symlog space, discrete keys as logits, images in [0, 1]."""
         out = {}
         if self.flat_keys:
-            x = self.mlp(torch.cat([stoch_flat, deter], -1))
-            out.update({k: head(x) for k, head in self.heads.items()})
+            x = torch.cat([stoch_flat, deter], -1)
+            if self.per_key:
+                out.update({k: head(self.mlps[k](x)) for k, head in self.heads.items()})
+            else:
+                x = self.mlp(x)
+                out.update({k: head(x) for k, head in self.heads.items()})
         if self.img_keys:
             img = self.image(deter, stoch_flat)
             sizes = [self.spec[k].shape[2] for k in self.img_keys]

@@ -68,3 +68,33 @@ def test_full_update_with_images_changes_every_trained_module():
         assert np.isfinite(metrics[name])
     changed = {n.split(".")[0] for n, p in agent.named_parameters() if not torch.equal(p, before[n])}
     assert {"encoder", "rssm", "decoder", "reward", "cont", "actor", "critic", "slow_critic"} <= changed
+
+
+def test_per_key_vector_trunk_keeps_each_keys_loss_to_its_own_mlp():
+    torch.manual_seed(0)
+    spec = {
+        "flag": ObsKey("discrete", (), 2),
+        "obs": ObsKey("vector", (2,)),
+        "zeros": ObsKey("vector", (16,)),
+    }
+    batch = tiny_batch()
+    batch["zeros"] = torch.zeros(4, 8, 16)
+    shared = Dreamer(spec, 2, make_config("tiny", ["opt.warmup=0"]))
+    per_key = Dreamer(spec, 2, make_config("tiny", ["opt.warmup=0", "dec.vector_trunk=per_key"]))
+    deter, stoch = torch.randn(32, per_key.cfg.rssm.deter), torch.randn(32, per_key.rssm.stoch_flat)
+    out_shared, out_per_key = shared.decoder(deter, stoch), per_key.decoder(deter, stoch)
+    assert {k: v.shape for k, v in out_shared.items()} == {k: v.shape for k, v in out_per_key.items()}
+    # the all-zero key's loss reaches its own MLP and no other key's
+    flat = {k: batch[k].reshape(32, *batch[k].shape[2:]) for k in spec}
+    loss = per_key.decoder.losses(per_key.decoder(deter, stoch), flat)["zeros"].sum()
+    loss.backward()
+
+    def grad_sum(module):
+        return sum(float(p.grad.abs().sum()) for p in module.parameters() if p.grad is not None)
+
+    grads = {k: grad_sum(m) for k, m in per_key.decoder.mlps.items()}
+    assert grads["zeros"] > 0 and grads["obs"] == 0 and grads["flag"] == 0
+    # and it trains
+    for _ in range(3):
+        metrics = per_key.train_step(batch)
+    assert np.isfinite(metrics["loss/total"])
