@@ -35,10 +35,15 @@ def test_lockstep_replay_is_byte_identical(tmp_path, monkeypatch):
     rl_a, rl_b = tmp_path / "rl_a.msgpack", tmp_path / "rl_b.msgpack"
     mcap_a, mcap_b = tmp_path / "a.mcap", tmp_path / "b.mcap"
     text = CONFIG.format(frames=FRAMES, cache=tmp_path / "lut", record=rl_a, mcap=mcap_a)
-    original = record_lockstep_run(tmp_path, text, rl_a, FRAMES, "rra")
-    rec = Recording(mcap_a).scan()
-    summary = rec.metadata["avsn.recording"]
-    assert not any(summary["dropped"].values()) and summary["queue_dropped"] == 0
+    # The recorder never holds a writer back, so on two busy cores it can miss a frame (it counts
+    # it as dropped). A replay needs every frame: record again, at most twice, until none is missed.
+    for attempt in range(3):
+        original = record_lockstep_run(tmp_path, text, rl_a, FRAMES, f"rra{attempt}")
+        summary = Recording(mcap_a).scan().metadata["avsn.recording"]
+        if not any(summary["dropped"].values()) and summary["queue_dropped"] == 0:
+            break
+        rl_a.unlink()
+    assert not any(summary["dropped"].values()) and summary["queue_dropped"] == 0, summary
     sim_frames = sorted(_by_frame(mcap_a, "camera_raw"))
     assert sim_frames[:FRAMES] == list(range(FRAMES))
 
