@@ -90,18 +90,15 @@ class Decoder(nn.Module):
         self.flat_keys = _flat_keys(spec)
         self.img_keys = _image_keys(spec)
         self.per_key = cfg.vector_trunk == "per_key"
-        if self.flat_keys and self.per_key:
-            self.mlps = nn.ModuleDict(
-                {k: MLP(deter + stoch_flat, cfg.layers, cfg.units) for k in self.flat_keys}
-            )
-            self.heads = nn.ModuleDict(
-                {k: Linear(self.mlps[k].out_features, spec[k].size) for k in self.flat_keys}
-            )
-        elif self.flat_keys:
-            self.mlp = MLP(deter + stoch_flat, cfg.layers, cfg.units)
-            self.heads = nn.ModuleDict(
-                {k: Linear(self.mlp.out_features, spec[k].size) for k in self.flat_keys}
-            )
+        if self.flat_keys:
+            feat = deter + stoch_flat
+            if self.per_key:
+                self.mlps = nn.ModuleDict({k: MLP(feat, cfg.layers, cfg.units) for k in self.flat_keys})
+                width = next(iter(self.mlps.values())).out_features
+            else:  # the reference's one trunk (parameter names mlp.*, as before)
+                self.mlp = MLP(feat, cfg.layers, cfg.units)
+                width = self.mlp.out_features
+            self.heads = nn.ModuleDict({k: Linear(width, spec[k].size) for k in self.flat_keys})
         if self.img_keys:
             h, w = spec[self.img_keys[0]].shape[:2]
             channels = sum(spec[k].shape[2] for k in self.img_keys)
