@@ -73,10 +73,12 @@ def replay_means(replay_path: Path, groups: dict[str, np.ndarray]) -> dict[str, 
 
 
 def replay_windows(replay_path: Path, count: int, length: int, rng: np.random.Generator) -> dict:
-    """``count`` windows [B, T] of every stored key, in time order (a wrapped ring starts at ``pos``)."""
+    """``count`` windows [B, T] of every stored key, in time order (a wrapped ring starts at ``pos``);
+    ``T`` is ``length``, or the stored steps per stream when fewer."""
     with np.load(replay_path) as z:
         data = {k[len("data/") :]: z[k] for k in z.files if k.startswith("data/")}
         filled, slots, pos = int(z["filled"]), int(z["slots"]), int(z["pos"])
+    length = min(length, filled)
     oldest = pos if filled == slots else 0
     env = rng.integers(0, next(iter(data.values())).shape[0], count)
     start = rng.integers(0, filled - length + 1, count)
@@ -84,7 +86,7 @@ def replay_windows(replay_path: Path, count: int, length: int, rng: np.random.Ge
     return {k: v[env[:, None], idx] for k, v in data.items()}
 
 
-def _r2(pred: np.ndarray, target: np.ndarray) -> float | None:
+def r2_score(pred: np.ndarray, target: np.ndarray) -> float | None:
     """1 - SSE / total variance, pooled over the trailing dimensions of [N, D]."""
     var = ((target - target.mean(0)) ** 2).sum()
     return float(1.0 - ((pred - target) ** 2).sum() / var) if var > 0 else None  # None: constant
@@ -115,7 +117,7 @@ def posterior_reads(agent: Dreamer, batch: dict[str, np.ndarray]) -> dict:
             inputs.append(np.eye(key.classes)[target])
         else:
             target = symlog(flat[k].float().reshape(b * t, -1)).numpy()
-            keys[k] = {"r2": _r2(pred[k].numpy(), target)}
+            keys[k] = {"r2": r2_score(pred[k].numpy(), target)}
             inputs += [target, np.abs(target)]  # |x| too: a penalty on |omega| is not linear in omega
     y = batch["reward"].reshape(-1).astype(np.float64)
     x = np.concatenate([*inputs, np.ones((b * t, 1))], 1)
@@ -124,8 +126,8 @@ def posterior_reads(agent: Dreamer, batch: dict[str, np.ndarray]) -> dict:
     return {
         "sequences": [b, t],
         "keys": keys,
-        "reward_head_r2": _r2(reward, y),
-        "reward_linear_in_observation_r2": _r2(x[half:] @ coef, y[half:]),
+        "reward_head_r2": r2_score(reward, y),
+        "reward_linear_in_observation_r2": r2_score(x[half:] @ coef, y[half:]),
     }
 
 
@@ -157,8 +159,7 @@ def probe(run_dir: Path) -> dict:
     }
     if (run_dir / REPLAY).exists():
         out["replay_by_group"] = replay_means(run_dir / REPLAY, groups)
-        length = min(agent.cfg.batch_length, int(np.load(run_dir / REPLAY)["filled"]))
-        batch = replay_windows(run_dir / REPLAY, 32, length, np.random.default_rng(0))
+        batch = replay_windows(run_dir / REPLAY, 32, agent.cfg.batch_length, np.random.default_rng(0))
         out["posterior_reads"] = posterior_reads(agent, batch)
     return out
 
@@ -206,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     torch.set_num_threads(1)
+    torch.manual_seed(0)  # the posterior samples its latents: the same figures on every run
     res = probe(run_dir)
     print(render(res))
     if args.json:

@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from avsn.agent.action_probe import r2_score
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.optim import LaProp
@@ -102,12 +103,10 @@ def refit(model: Dreamer, batch: dict) -> None:
     y = batch["reward"].reshape(-1).float()
     half = b * t // 2
 
-    def r2(pred, target):
-        return float(1 - ((pred - target) ** 2).sum() / ((target - target.mean()) ** 2).sum())
-
     with torch.no_grad():
         print(
-            "trained reward head, R2", round(r2(model.value(model.reward, feat[half:]).pred(), y[half:]), 3)
+            "trained reward head, R2",
+            round(r2_score(model.value(model.reward, feat[half:]).pred().numpy(), y[half:].numpy()), 3),
         )
     head = copy.deepcopy(model.reward)
     opt = LaProp(head.parameters(), lr=1e-3, warmup=0)
@@ -119,7 +118,7 @@ def refit(model: Dreamer, batch: dict) -> None:
     with torch.no_grad():
         print(
             "reward head copy refitted 300 steps, held-out R2",
-            round(r2(model.value(head, feat[half:]).pred(), y[half:]), 3),
+            round(r2_score(model.value(head, feat[half:]).pred().numpy(), y[half:].numpy()), 3),
         )
 
 
