@@ -12,6 +12,7 @@ stage (same weights, optimizer and replay); only the environments change. A curr
         env_kwargs: {density_scale: 0.3, num_pedestrians: 0}
         advance: {success: {attempts: 40, at_least: 0.6}}   # or {plateau: {...}}
         max_steps: 150000
+        learner_threads: 2             # optional: the learner's torch threads in this stage
 
 A stage ends when its criterion holds or after ``max_steps`` env steps; both are written to the
 run's ``curriculum.json`` with the step and the reason. A stage marked ``branch: true`` keeps the
@@ -75,6 +76,9 @@ class Stage:
     # keep the training state at the end of this stage (branches/<k>_<name>/) for runs that
     # start from it (a curriculum's start_from)
     branch: bool = False
+    # the learner's torch threads in this stage (default: the train preset's ``threads``): a stage
+    # whose environments leave a core idle (no attention model) lends it to the learner
+    learner_threads: int | None = None
 
 
 @dataclass(frozen=True)
@@ -144,6 +148,10 @@ def check_curriculum(cur: Curriculum, source: str) -> None:
             raise CurriculumError(f"{where}: advance: give a criterion (success or plateau)")
         if st.max_steps <= 0:
             raise CurriculumError(f"{where}: max_steps: expected a positive step cap, got {st.max_steps}")
+        if st.learner_threads is not None and st.learner_threads < 1:
+            raise CurriculumError(
+                f"{where}: learner_threads: expected a positive thread count, got {st.learner_threads}"
+            )
 
 
 def load_curriculum(path: str | Path) -> Curriculum:

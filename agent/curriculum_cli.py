@@ -19,7 +19,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from avsn.checkpoint import seed_everything
 from avsn.cli_help import HelpParser
@@ -152,7 +151,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ValueError) as e:
         print(f"avsn-train curriculum: {e}", file=sys.stderr)
         return 2
-    torch.set_num_threads(runner.trainer.tcfg.threads)
     summary = runner.run()
     logging.getLogger("avsn.agent").info("curriculum: %s", json.dumps(summary))
     return 0

@@ -23,9 +23,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import torch
+
 from avsn.config import from_dict, to_dict
 
-from .curriculum import Curriculum, criterion_met, train_presets
+from .curriculum import Curriculum, Stage, criterion_met, train_presets
 from .progress import StopRequest
 from .trainer import CHECKPOINT, POLICY, REPLAY, TrainConfig, Trainer
 from .weights import export_policy
@@ -182,6 +184,9 @@ class CurriculumRunner:
             while not state.done and not stop:
                 st = cur.stages[state.stage_index]
                 tr.tags = {"stage": st.name, "stage_index": state.stage_index}
+                # The runner is made only by an entry point, and the cores the learner may use
+                # change with the stage's environments, so the thread count is set here.
+                torch.set_num_threads(self.learner_threads(st))
                 self._reason = None
                 self._save_state()
                 tr.run(until_steps=state.stage_start_steps + st.max_steps, stop=stop, done=self._stage_done)
@@ -198,6 +203,11 @@ class CurriculumRunner:
             "done": state.done,
             "stopped": stop.signal_name,
         }
+
+    def learner_threads(self, st: Stage) -> int:
+        """The learner's torch threads in stage ``st``: its own ``learner_threads``, else the
+        train preset's ``threads``."""
+        return st.learner_threads or self.trainer.tcfg.threads
 
     def _advance(self, reason: str) -> None:
         tr, cur, state = self.trainer, self.cur, self.state

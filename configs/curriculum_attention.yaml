@@ -9,17 +9,20 @@ env_kwargs: {camera: fast, detector: sim, depth: sim, heat: attention, mode: tra
 stages:
   # Before any pedestrian appears the attention heat has nobody to predict: the first two stages
   # run without the model (heat all zero), which makes them 5x faster and identical for every
-  # ablation (they branch from the end of stage 2).
+  # ablation (they branch from the end of stage 2). Without the model the environment workers
+  # leave the second core idle, so the learner takes both.
   - name: goals
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none}
     advance: {success: {attempts: 30, at_least: 0.6}}
     max_steps: 120000
+    learner_threads: 2
   - name: obstacles
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 1.0, num_pedestrians: 0, heat: none}
     advance: {success: {attempts: 30, at_least: 0.6}}
     max_steps: 80000
+    learner_threads: 2
   - name: ped1
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 1}

@@ -4,8 +4,10 @@ and a stopped run resumes in the stage it was in."""
 import json
 import os
 import signal
+from pathlib import Path
 
 import pytest
+import torch
 import yaml
 
 from avsn.agent import trainer as trainer_mod
@@ -61,6 +63,7 @@ GOOD = {"name": "a", "env": "avsn/Inspection-v0", "max_steps": 10, "advance": {"
         ),
         ({"env_kwargs": {"densty_scale": 1.0}}, CurriculumError, r"takes no 'densty_scale'"),
         ({"advance": {}}, CurriculumError, r"advance: give a criterion"),
+        ({"learner_threads": 0}, CurriculumError, r"learner_threads: expected a positive"),
         ({"max_step": 3}, ConfigError, r"max_step"),
         (
             {"advance": {"success": {"attempts": "many"}}},
@@ -183,6 +186,32 @@ def test_stages_advance_at_their_caps_and_a_stopped_run_resumes_in_its_stage(tmp
     assert {ln["stage"] for ln in lines if ln["env_steps"] > 40} == {"barto"}
     progress = json.loads((tmp_path / "run" / "progress.json").read_text())
     assert progress["done"] and progress["env_steps"] == 100 and progress["stages"] == 2
+
+
+class RecordsThreads(CurriculumRunner):
+    """Notes the learner's torch thread count in each stage."""
+
+    seen: dict[int, set[int]]
+
+    def _stage_done(self):
+        self.seen.setdefault(self.state.stage_index, set()).add(torch.get_num_threads())
+        return super()._stage_done()
+
+
+def test_a_stage_sets_the_learners_threads_and_the_next_goes_back_to_the_presets(tmp_path):
+    data = yaml.safe_load(Path(tiny_curriculum(tmp_path)).read_text())
+    data["stages"][0]["learner_threads"] = 2  # the tiny preset's threads: 1
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(data))
+    cur = load_curriculum(tmp_path / "tiny.yaml")
+    before = torch.get_num_threads()
+    try:
+        seed_everything(0)
+        runner = RecordsThreads(cur, tmp_path / "run", progress=False)
+        runner.seen = {}
+        assert runner.run()["done"]
+    finally:
+        torch.set_num_threads(before)
+    assert runner.seen == {0: {2}, 1: {1}}
 
 
 def test_an_ablation_starts_from_a_branch_of_another_run(tmp_path):
