@@ -10,6 +10,8 @@ Measures, for a preset (default size1m) at batch ``B x T`` (default 16 x 64):
   CartPole-like vector observation and for the AVSN observation (96x96x3 image, 192-D heat vector,
   view token, IMU, target, velocities; 180 actions).
 
+``--designs``, ``--schedules`` and ``--precisions`` time the AVSN update of two or three variants
+side by side in one process (the reference CNN, the reference schedule, float32 against bf16).
 With ``--compile`` it also times ``torch.compile`` of the inference step (reported with its compile
 time). Timings are medians over repeats; the machine is shared, so compare rows of one run only.
 """
@@ -118,6 +120,20 @@ SCHEDULES = {
 }
 
 
+# the avsn preset's update in float32 and under bf16 autocast (the reference's compute dtype)
+PRECISIONS = {
+    "float32": ("avsn", []),
+    "bfloat16": ("avsn", ["precision=bfloat16"]),
+}
+
+# which variant each comparison divides by which
+RATIOS = {
+    "designs": ("reference_2024", "avsn_preset"),
+    "schedules": ("reference_schedule", "avsn_preset"),
+    "precisions": ("float32", "bfloat16"),
+}
+
+
 def bench_designs(b: int | None, t: int | None, repeats: int, warmup: int, variants=DESIGNS) -> dict:
     """Full update on the AVSN observation per variant (preset, overrides), in one process (same
     machine state), at batch ``b x t`` (None: the variant's own)."""
@@ -194,6 +210,11 @@ def main(argv: list[str] | None = None) -> int:
         help="time the AVSN preset's update with its schedule (16 x 32, imagination from the last 8 "
         "states) and with the reference's (16 x 64, from every state) side by side",
     )
+    p.add_argument(
+        "--precisions",
+        action="store_true",
+        help="time the AVSN preset's update in float32 and in bfloat16 autocast side by side",
+    )
     p.add_argument("--json", default=None, help="write the results to this file")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -209,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         res["designs"] = bench_designs(args.batch, args.length, args.repeats, args.warmup)
     if args.schedules:
         res["schedules"] = bench_designs(None, None, args.repeats, args.warmup, SCHEDULES)
+    if args.precisions:
+        res["precisions"] = bench_designs(args.batch, args.length, args.repeats, args.warmup, PRECISIONS)
     n = max(50, 20 * args.repeats)
     res["policy_cartpole"] = bench_policy(cartpole_space(), 2, args.preset, n, 10, args.compile)
     res["policy_avsn"] = bench_policy(avsn_space(), 180, args.preset, n, 10, args.compile)
@@ -221,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"full update {r['full_steps_per_s']:.2f} steps/s ({r['full_s'] * 1e3:.0f} ms), "
                 f"actor-critic share {r['ac_s'] * 1e3:.0f} ms, {r['params']:,} parameters"
             )
-    for kind, base in (("designs", "reference_2024"), ("schedules", "reference_schedule")):
+    for kind, (base, new) in RATIOS.items():
         for name, r in res.get(kind, {}).items():
             extra = f" (compile {r['compile_s']:.0f} s)" if "compile_s" in r else ""
             wm_ms, full_ms = r["wm_s"] * 1e3, r["full_s"] * 1e3
@@ -230,8 +253,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  AVSN update, {name} ({shape}): {times}")
         if kind in res:
             d = res[kind]
-            ratio = d[base]["full_s"] / d["avsn_preset"]["full_s"]
-            print(f"  ratio {base} / avsn preset: full update {ratio:.2f}x")
+            ratio = d[base]["full_s"] / d[new]["full_s"]
+            print(f"  ratio {base} / {new}: full update {ratio:.2f}x")
     for name in ("policy_cartpole", "policy_avsn"):
         r = res[name]
         extra = ""

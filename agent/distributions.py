@@ -76,7 +76,7 @@ class TwoHot:
             raise ValueError(
                 f"TwoHot: logits have {logits.shape[-1]} classes but there are {bins.numel()} bins"
             )
-        self.logits = logits
+        self.logits = at_least_float32(logits)  # a bf16 update's head still predicts in float32
         self.bins = bins
 
     def pred(self) -> torch.Tensor:
@@ -86,6 +86,11 @@ class TwoHot:
         """Cross-entropy to the two-hot encoding of ``target`` (no gradient into the target)."""
         enc = twohot_encode(target.detach().float(), self.bins)
         return -(enc * torch.log_softmax(self.logits, -1)).sum(-1)
+
+
+def at_least_float32(x: torch.Tensor) -> torch.Tensor:
+    """``x`` in float32 when it is in a lower precision (a bf16 update's outputs), else as it is."""
+    return x.float() if x.dtype in (torch.bfloat16, torch.float16) else x
 
 
 def unimix_logits(logits: torch.Tensor, unimix: float) -> torch.Tensor:
@@ -101,7 +106,7 @@ class Categorical:
     """Categorical over the last axis, with optional unimix mixing (applied once, at construction)."""
 
     def __init__(self, logits: torch.Tensor, unimix: float = 0.0):
-        self.logits = torch.log_softmax(unimix_logits(logits, unimix), -1)
+        self.logits = torch.log_softmax(unimix_logits(at_least_float32(logits), unimix), -1)
 
     @property
     def probs(self) -> torch.Tensor:
@@ -147,7 +152,7 @@ def sample_unimix(
     The same inverse-CDF draw as :meth:`Categorical.sample` (one uniform number per draw), for
     rollouts without gradients, where the log-space round trip of :class:`Categorical` is wasted work.
     """
-    probs = torch.softmax(logits, -1)
+    probs = torch.softmax(at_least_float32(logits), -1)
     if unimix:
         probs = (1.0 - unimix) * probs + unimix / logits.shape[-1]
     cdf = probs.cumsum(-1)
@@ -157,4 +162,5 @@ def sample_unimix(
 
 def binary_logp(logit: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """log p(target) for a Bernoulli with ``logit``; target may be soft (the continue discount)."""
+    logit = at_least_float32(logit)
     return target * F.logsigmoid(logit) + (1.0 - target) * F.logsigmoid(-logit)

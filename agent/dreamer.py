@@ -166,7 +166,14 @@ class Dreamer(nn.Module):
         return metrics
 
     def loss(self, batch: dict[str, torch.Tensor], imagine: bool = True):
-        """The total loss and scalar metrics of one batch (arrays [B, T, ...])."""
+        """The total loss and scalar metrics of one batch (arrays [B, T, ...]), in the configured
+        precision (bf16 autocast: matmuls and convolutions; the distributions cast to float32)."""
+        bf16 = self.cfg.precision == "bfloat16"
+        device = next(self.parameters()).device.type
+        with torch.autocast(device, dtype=torch.bfloat16, enabled=bf16):
+            return self._loss(batch, imagine)
+
+    def _loss(self, batch: dict[str, torch.Tensor], imagine: bool):
         cfg = self.cfg
         fns = self.train_fns
         is_first = batch["is_first"].bool()

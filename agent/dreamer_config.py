@@ -111,6 +111,9 @@ class LossScales:
     repval: float = 0.3
 
 
+PRECISIONS = ("float32", "bfloat16")
+
+
 @dataclass
 class DreamerConfig:
     rssm: RSSMConfig = field(default_factory=RSSMConfig)
@@ -137,6 +140,13 @@ class DreamerConfig:
     repval_loss: bool = True
     # torch.compile the world model's training functions (encoder, decoder + losses, posterior step)
     compile: bool = False
+    # the update's compute dtype: "bfloat16" runs matmuls and convolutions in bf16 under autocast
+    # (the reference's compute_dtype); parameters, optimizer, distributions and losses stay float32
+    precision: str = "float32"
+
+    def __post_init__(self):
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}")
 
 
 def presets() -> dict[str, dict]:
@@ -178,6 +188,7 @@ SCHEDULE_FIELDS = (
     "opt.reward_lr",
     "opt.warmup",
     "compile",
+    "precision",
 )
 
 

@@ -57,12 +57,15 @@ def image_batch(b=3, t=5, size=16):
     }
 
 
-@pytest.mark.parametrize("design", ["pool", "stride"])
-def test_tiny_world_model_overfits_tiny_image_replay(design):
+@pytest.mark.parametrize(
+    ("design", "precision"), [("pool", "float32"), ("stride", "float32"), ("stride", "bfloat16")]
+)
+def test_tiny_world_model_overfits_tiny_image_replay(design, precision):
     torch.manual_seed(0)
     cfg = make_config(
         "tiny",
         [
+            f"precision={precision}",
             f"enc.cnn={design}",
             f"dec.cnn={design}",
             "enc.mults=[2,2]",
@@ -79,3 +82,25 @@ def test_tiny_world_model_overfits_tiny_image_replay(design):
         last = agent.train_step(batch, imagine=False)["loss/rec/image"]
     # an all-grey prediction scores the pixel variance; the square's pixels must be learned
     assert last < 0.3 * first, (first, last)
+
+
+def test_a_bf16_update_computes_the_float32_loss_closely_and_keeps_float32_state():
+    torch.manual_seed(0)
+    over = ["enc.mults=[2,2]", "dec.mults=[2,2]", "dec.bspace=2"]
+    agent = Dreamer({"image": ObsKey("image", (16, 16, 3))}, 2, make_config("tiny", over))
+    batch = image_batch()
+    torch.manual_seed(1)
+    full, _ = agent.loss(batch, imagine=True)
+    agent.cfg.precision = "bfloat16"
+    torch.manual_seed(1)
+    half, metrics = agent.loss(batch, imagine=True)
+    assert half.dtype == torch.float32  # the losses are summed in float32
+    torch.testing.assert_close(half, full, rtol=0.05, atol=0.05)  # bf16 keeps ~3 significant digits
+    agent.train_step(batch)
+    assert all(p.dtype == torch.float32 for p in agent.parameters())  # the weights stay float32
+    assert all(torch.isfinite(torch.tensor(v)) for v in metrics.values())
+
+
+def test_an_unknown_precision_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"precision: expected one of float32, bfloat16, got 'half'"):
+        make_config("tiny", ["precision=half"])
