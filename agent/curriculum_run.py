@@ -29,7 +29,8 @@ from avsn.config import from_dict, to_dict
 
 from .curriculum import Curriculum, Stage, criterion_met, train_presets
 from .progress import StopRequest
-from .trainer import CHECKPOINT, POLICY, REPLAY, TrainConfig, Trainer
+from .train_config import TrainConfig
+from .trainer import CHECKPOINT, POLICY, REPLAY, Trainer
 from .weights import export_policy
 
 log = logging.getLogger("avsn.agent")

@@ -24,7 +24,8 @@ from avsn.cli_help import HelpParser
 from avsn.config import ConfigError, to_dict
 
 from .curriculum import train_presets
-from .trainer import TrainConfig, Trainer
+from .train_config import TrainConfig
+from .trainer import Trainer
 
 log = logging.getLogger("avsn.agent")
 

@@ -1,4 +1,4 @@
-# Training presets as data: TrainConfig fields (agent/trainer.py), loaded by name
+# Training presets as data: TrainConfig fields (agent/train_config.py), loaded by name
 # (`avsn-train agent --train-preset NAME`, a curriculum's `train_preset:`). `preset` names the
 # DreamerV3 model preset of presets.yaml. docs/agent.md ("The AVSN training preset") says why.
 avsn:

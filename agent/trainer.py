@@ -27,9 +27,7 @@ import logging
 import pickle
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -45,6 +43,7 @@ from .progress import RateMeter, StopRequest, progress_text
 from .replay import Replay
 from .run_log import RunLog
 from .spaces import action_size, obs_spec
+from .train_config import Ratio, TrainConfig, resolve_device
 from .weights import export_policy
 
 log = logging.getLogger("avsn.agent")
@@ -54,61 +53,6 @@ POLICY = "policy.pt"
 REPLAY = "replay.npz"
 TRAIN_FORMAT = "avsn-dreamer-train"
 TRAIN_VERSION = 2
-
-
-@dataclass
-class TrainConfig:
-    env: str = "CartPole-v1"
-    env_kwargs: dict[str, Any] = field(default_factory=dict)  # gym.make(env, **env_kwargs)
-    # modules that register the env ids (imported here and in every worker process)
-    env_modules: list[str] = field(default_factory=lambda: ["avsn.agent.gridworld"])
-    steps: int = 100_000
-    envs: int = 4
-    vector: str = "sync"  # "async": environments step in worker processes while the learner updates
-    worker_threads: int = 1  # torch threads in each environment worker
-    train_ratio: float = 512.0
-    preset: str = "size1m"
-    overrides: list[str] = field(default_factory=list)
-    seed: int = 0
-    logdir: str = "runs/agent"
-    replay_size: int = 1_000_000
-    prefill: int = 1024  # env steps collected before the first update
-    log_every: int = 1000  # env steps between metric lines
-    save_every_s: float = 300.0
-    policy: str = "dreamer"  # or "random": collect only, the baseline curve
-    threads: int = 1  # the learner's torch threads (set by the entry point)
-    device: str = "auto"  # auto: CUDA when present
-    tensorboard: bool = False
-    progress: bool = True
-
-
-def resolve_device(name: str) -> torch.device:
-    """``auto`` -> CUDA when present, else CPU; ``cuda`` without a GPU is refused by name."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name not in ("cpu", "cuda"):
-        raise ValueError(f"device={name!r}: expected auto, cpu or cuda")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device='cuda': no CUDA device is available (torch.cuda.is_available() is False)")
-    return torch.device(name)
-
-
-class Ratio:
-    """Reference ``when.Ratio``: how many events are due so that events / steps -> ``ratio``."""
-
-    def __init__(self, ratio: float):
-        self.ratio = ratio
-        self.prev: float | None = None
-
-    def __call__(self, step: int) -> int:
-        if self.ratio == 0:
-            return 0
-        if self.prev is None:
-            self.prev = step
-            return 1
-        repeats = int((step - self.prev) * self.ratio)
-        self.prev += repeats / self.ratio
-        return repeats
 
 
 def as_dict_obs(obs) -> dict[str, np.ndarray]:

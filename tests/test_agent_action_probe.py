@@ -5,7 +5,8 @@ import numpy as np
 
 from avsn import action_codec
 from avsn.agent.action_probe import action_groups, main, posterior_reads, probe, replay_means, replay_windows
-from avsn.agent.trainer import TrainConfig, Trainer
+from avsn.agent.train_config import TrainConfig
+from avsn.agent.trainer import Trainer
 
 
 def test_avsn_actions_group_by_speed_heading_and_pan():

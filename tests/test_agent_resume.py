@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from avsn.agent.trainer import TrainConfig, Trainer
+from avsn.agent.train_config import TrainConfig
+from avsn.agent.trainer import Trainer
 
 
 @pytest.fixture(autouse=True)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from avsn.agent.trainer import Ratio, TrainConfig, Trainer
+from avsn.agent.train_config import Ratio, TrainConfig
+from avsn.agent.trainer import Trainer
 
 
 @pytest.fixture(autouse=True)

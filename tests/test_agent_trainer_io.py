@@ -14,7 +14,8 @@ import pytest
 import torch
 
 from avsn.agent.progress import RateMeter, progress_text
-from avsn.agent.trainer import TrainConfig, Trainer, resolve_device
+from avsn.agent.train_config import TrainConfig, resolve_device
+from avsn.agent.trainer import Trainer
 from avsn.checkpoint import seed_everything
 
 
