@@ -45,6 +45,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="DreamerV3 setting over the preset's (repeatable; a resumed run must keep the same)",
     )
+    p.add_argument(
+        "--threads",
+        type=int,
+        metavar="N",
+        help="the learner's torch threads in every stage, over the stages' learner_threads (e.g. 1 "
+        "while another job uses a core)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--device", choices=["auto", "cpu", "cuda"], default="auto", help="auto: CUDA when present"
@@ -139,9 +146,13 @@ def main(argv: list[str] | None = None) -> int:
         cur = load_curriculum(args.config)
         if args.overrides:
             cur = dataclasses.replace(cur, overrides=[*cur.overrides, *args.overrides])
+        if args.threads is not None:
+            stages = [dataclasses.replace(st, learner_threads=args.threads) for st in cur.stages]
+            cur = dataclasses.replace(cur, stages=stages)
         if args.start_from:
             cur = dataclasses.replace(cur, start_from=args.start_from)
-            check_curriculum(cur, args.config)
+        if args.threads is not None or args.start_from:
+            check_curriculum(cur, f"{args.config} (with --threads / --start-from)")
     except (CurriculumError, ConfigError) as e:
         print(f"avsn-train curriculum: {e}", file=sys.stderr)
         return 2

@@ -245,3 +245,12 @@ def test_an_ablation_starts_from_a_branch_of_another_run(tmp_path):
 def test_start_from_a_folder_without_a_checkpoint_is_refused(tmp_path):
     with pytest.raises(CurriculumError, match=r"start_from: .* holds no checkpoint\.pt"):
         load_curriculum(write(tmp_path, GOOD, start_from=str(tmp_path)))
+
+
+def test_the_commands_threads_refuses_a_bad_count_before_creating_the_run(tmp_path, capsys):
+    from avsn.agent.curriculum_cli import main
+
+    rc = main(["--config", tiny_curriculum(tmp_path), "--logdir", str(tmp_path / "run"), "--threads", "0"])
+    assert rc == 2
+    assert "learner_threads: expected a positive thread count, got 0" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
