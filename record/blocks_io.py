@@ -1,7 +1,8 @@
 """Every call of this package (and of ``avsn.web``) into the block API, in one place.
 
 The recorder, the replay and the web view only use what is here: attach a block read-only, see
-whether it has something new, copy the latest snapshot out, write a snapshot (replay). When the
+whether it has something new, copy the latest snapshot out (or every new one the block's ring
+still holds: the recorder), write a snapshot (replay). When the
 runtime's read API changes (an outcome type instead of ``None``), this module is the one to adapt.
 """
 
@@ -97,6 +98,27 @@ class Poller:
         self.last_seq = snap.seq
         self.seen += 1
         return _captured(self.name, snap)
+
+    def poll_all(self) -> list[Captured]:
+        """Every snapshot published since the last one returned that the block's ring still holds,
+        in publish order (the first call: the latest only). Those the writer has already reused
+        the slot of are counted in ``dropped``; with N slots none is lost while this poller runs at
+        most N - 1 publishes behind."""
+        if not self.has_new():
+            return []
+        if self.last_seq == 0:
+            snap = self.poll()
+            return [] if snap is None else [snap]
+        out = []
+        for number in range(self.last_seq + 1, self.block.publish_count + 1):
+            snap = self.block.read_number(number)
+            if not snap.ok:  # Overwritten: its slot was reused before this poller looked
+                continue
+            self.dropped += snap.seq - self.last_seq - 1
+            self.last_seq = snap.seq
+            self.seen += 1
+            out.append(_captured(self.name, snap))
+        return out
 
     def close(self) -> None:
         self.block.close()

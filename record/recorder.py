@@ -1,10 +1,11 @@
 """The recorder role: copies every new snapshot of the recorded blocks into an MCAP file.
 
 It only reads (a seqlock reader never makes the writer wait), polls each block's publish count at
-its ``rate_hz`` (default 200 Hz, far above the blocks' 10 Hz), copies new snapshots out and hands
+its ``rate_hz`` (default 200 Hz, far above the blocks' 10 Hz), copies new snapshots out (every one
+the block's ring of slots still holds, so a poll up to two publishes late loses none) and hands
 them to a writer thread that encodes the exact channel, converts the viewer channels and writes
 the file, so the polling never waits on disk or on JPEG encoding. What it cannot keep is counted:
-``dropped`` (publish numbers it never saw, because a block was written again before it looked)
+``dropped`` (publish numbers it never saw, because the writer had reused their slots before it looked)
 and ``queue_dropped`` (snapshots it saw but the writer thread had no room for); publishes before
 its first look at a block (it started after the block's writer) are ``before_start``. Both are logged,
 repeated on ``/avsn/recorder`` every second and stored in the file's ``avsn.recording`` metadata.
@@ -129,15 +130,13 @@ class RecorderRole(Role):
         if self._error is not None:
             raise RuntimeError(f"recorder: the writer thread failed: {self._error!r}") from self._error
         for p in self.pollers:
-            snap = p.poll()
-            if snap is None:
-                continue
-            size = sum(a.nbytes for a in snap.fields.values())
-            if self._queued_bytes + size > self._budget_bytes:
-                self.queue_dropped += 1  # the writer thread is this far behind: drop, and say so
-                continue
-            self._queued_bytes += size
-            self._queue.put(snap)
+            for snap in p.poll_all():
+                size = sum(a.nbytes for a in snap.fields.values())
+                if self._queued_bytes + size > self._budget_bytes:
+                    self.queue_dropped += 1  # the writer thread is this far behind: drop, and say so
+                    continue
+                self._queued_bytes += size
+                self._queue.put(snap)
 
     def counts(self) -> dict:
         return {

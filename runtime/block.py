@@ -47,14 +47,14 @@ import numpy as np
 
 from . import futex
 from .block_check import BlockWriteError, checked_fields
-from .errors import BlockError
+from .errors import BlockError, BlockExists, BlockMismatch, BlockMissing, WriterConflict
 from .layout import HEADER_SIZE, SLOT_META_SIZE, BlockSpec
 from .shm import open_segment, pid_alive, segment_name, unlink_segment
-from .snapshot import EMPTY, Empty, ReadOutcome, SlotMeta, Snapshot, Stale, Torn
+from .snapshot import EMPTY, Empty, Overwritten, ReadOutcome, SlotMeta, Snapshot, Stale, Torn
 
 __all__ = [
     "Block", "BlockError", "BlockExists", "BlockMismatch", "BlockMissing", "BlockWriteError", "Empty",
-    "PollMode", "ReadOutcome", "SlotMeta", "Snapshot", "Stale", "Torn", "WriterConflict",
+    "Overwritten", "PollMode", "ReadOutcome", "SlotMeta", "Snapshot", "Stale", "Torn", "WriterConflict",
 ]  # fmt: skip
 
 # "2": writers wake futex waiters; a reader of this protocol would sleep forever on a "1" writer
@@ -64,22 +64,6 @@ _H_LATEST, _H_COUNT = 16, 17
 _H_RETRIES, _H_FAILURES = 24, 25
 _M_SEQ, _M_CAPTURE, _M_PUBLISH, _M_FRAME, _M_VALID, _M_NUMBER = range(6)
 DEFAULT_MAX_RETRIES = 100
-
-
-class BlockExists(BlockError):
-    """``create`` found the segment already there (another run with this id, or a killed one)."""
-
-
-class BlockMissing(BlockError):
-    """The segment does not exist (the supervisor has not created it, or the run is gone)."""
-
-
-class BlockMismatch(BlockError):
-    """The segment exists but was made from another declaration (magic, version, hash or size)."""
-
-
-class WriterConflict(BlockError):
-    """Another live process already writes this block (one writer per block)."""
 
 
 class PollMode(enum.Enum):
@@ -339,11 +323,36 @@ class Block:
             self.failures += 1
             hdr[_H_FAILURES] += 1
             return Torn(self.max_retries + 1)
-        _, capture_ns, publish_ns, frame_id, valid, number = buf[:48].view(np.int64).tolist()
+        _, capture_ns, _, frame_id, _, _ = buf[:48].view(np.int64).tolist()
         if max_age_s is not None:
             age_ns = time.monotonic_ns() - capture_ns
             if age_ns > max_age_s * 1e9:
                 return Stale(age_ns * 1e-9, max_age_s, frame_id)
+        return self._snapshot(buf)
+
+    def read_number(self, number: int) -> Snapshot | Empty | Overwritten:
+        """Copy out publish ``number`` (1 = the first write) while the ring still holds it: the N
+        slots keep the last N publishes, less the one being written, so a reader at most N - 1
+        publishes behind misses none (the recorder catches up this way). :class:`Overwritten` once
+        the writer has reused its slot, :class:`Empty` before it is published."""
+        if number < 1:
+            raise ValueError(f"read_number: publish numbers start at 1, got {number}")
+        if number > int(self._hdr[_H_COUNT]):
+            return EMPTY
+        for i, meta in enumerate(self._metas):
+            s1 = int(meta[_M_SEQ])
+            if s1 & 1 or int(meta[_M_NUMBER]) != number:
+                continue  # another publish, or this one being overwritten right now
+            buf = np.empty(self.spec.slot_size, np.uint8)
+            np.copyto(buf, self._slots_u8[i])
+            if int(meta[_M_SEQ]) == s1 and int(buf[40:48].view(np.int64)[0]) == number:
+                return self._snapshot(buf)
+            break  # the writer took the slot during the copy
+        return Overwritten(number)
+
+    def _snapshot(self, buf: np.ndarray) -> Snapshot:
+        """The Snapshot of a private copy of one slot (meta, then the fields)."""
+        _, capture_ns, publish_ns, frame_id, valid, number = buf[:48].view(np.int64).tolist()
         rec = buf.view(self._slot_dtype)  # shape (1,): [0] gives an array field or a numpy scalar
         data = {name: rec[name][0] for name in self._names}
         return Snapshot(number, capture_ns, publish_ns, frame_id, valid != 0, data, buf)

@@ -1,5 +1,6 @@
 """What a block read gives back: a :class:`Snapshot`, or why there is none (:class:`Empty`,
-:class:`Stale`, :class:`Torn`), and the slot metadata tuple.
+:class:`Stale`, :class:`Torn`; :class:`Overwritten` for a read by publish number), and the slot
+metadata tuple.
 
 ``Block.read()`` returns a :data:`ReadOutcome`. Every outcome has ``ok`` (``True`` only for a
 snapshot) and truthiness that follows it, so a script can write ``if snap := r.read(): ...``
@@ -88,6 +89,14 @@ class Torn(ReadMiss):
 
     attempts: int
     reason: ClassVar[str] = "torn"
+
+
+@dataclasses.dataclass(frozen=True)
+class Overwritten(ReadMiss):
+    """The publish asked for by number is no longer in the block's ring (the writer reused its slot)."""
+
+    number: int
+    reason: ClassVar[str] = "overwritten"
 
 
 ReadOutcome = Snapshot | Empty | Stale | Torn

@@ -11,6 +11,7 @@ from runtime_helpers import sweep, unique_run_id
 from avsn.record.blocks_io import Poller
 from avsn.record.mcap_file import Recording, RecordingWriter
 from avsn.runtime import Block
+from avsn.runtime.block import Empty, Overwritten
 from avsn.runtime.layout import load_layout
 
 
@@ -96,5 +97,47 @@ def test_poller_counts_snapshots_it_never_saw(run_id):
         assert p.dropped == 4 and p.seen == 2
     finally:
         p.close()
+        w.close()
+        w.unlink()
+
+
+def test_poll_all_catches_up_on_what_the_ring_still_holds(run_id):
+    layout = every_dtype_layout()
+    spec = layout.blocks["all_dtypes"]  # 3 slots: the last 3 publishes stay readable
+    w = Block.create(spec, run_id)
+    p = Poller(Block.attach(spec, run_id))
+    try:
+        fields = random_fields(spec, np.random.default_rng(3))
+        w.write(fields, frame_id=0)
+        assert [s.frame_id for s in p.poll_all()] == [0]
+        assert p.poll_all() == []
+        w.write(fields, frame_id=1)
+        w.write(fields, frame_id=2)
+        assert [s.frame_id for s in p.poll_all()] == [1, 2] and p.dropped == 0
+        for k in range(3, 8):  # five publishes; the ring keeps 5, 6, 7
+            w.write(fields, frame_id=k)
+        got = p.poll_all()
+        assert [s.frame_id for s in got] == [5, 6, 7] and [s.seq for s in got] == [6, 7, 8]
+        assert p.dropped == 2 and p.seen == 6
+        assert all(got[0].fields[k].tobytes() == v.tobytes() for k, v in fields.items())
+    finally:
+        p.close()
+        w.close()
+        w.unlink()
+
+
+def test_read_number_says_which_publishes_are_gone(run_id):
+    spec = every_dtype_layout().blocks["all_dtypes"]
+    w = Block.create(spec, run_id)
+    try:
+        fields = random_fields(spec, np.random.default_rng(4))
+        assert isinstance(w.read_number(1), Empty)  # not yet published
+        for k in range(5):
+            w.write(fields, frame_id=10 + k)
+        assert isinstance(w.read_number(2), Overwritten) and w.read_number(2).number == 2
+        assert [w.read_number(n).frame_id for n in (3, 4, 5)] == [12, 13, 14]
+        with pytest.raises(ValueError, match="publish numbers start at 1"):
+            w.read_number(0)
+    finally:
         w.close()
         w.unlink()
