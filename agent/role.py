@@ -20,6 +20,7 @@ and the command) to a msgpack stream, readable with :func:`read_recording`.
 from __future__ import annotations
 
 import dataclasses
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -85,6 +86,9 @@ class RLRole(Role):
         policy: str = "goal_seek_scan"
         policy_params: dict[str, Any] = dataclasses.field(default_factory=dict)
         record: str | None = None  # msgpack file of every step (observation + command)
+        # torch intra-op threads of this role's process: a policy network at batch 1 gains nothing
+        # from a second thread and stalls when another role holds the other core
+        threads: int = 1
 
     @classmethod
     def validate_params(cls, params: Params) -> None:
@@ -97,6 +101,10 @@ class RLRole(Role):
                 raise RoleParamsError("policy_params.checkpoint", str(e)) from None
         for key in ("checkpoint", "weights"):
             check_file(f"policy_params.{key}", params.policy_params.get(key), f"policy {key}")
+        if not (isinstance(params.threads, int) and params.threads >= 1):
+            raise RoleParamsError(
+                "threads", f"expected a positive torch thread count, got {params.threads!r}"
+            )
 
     def __init__(self, ctx, params: Params):
         super().__init__(ctx, params)
@@ -132,6 +140,8 @@ class RLRole(Role):
         self._record = None
 
     def setup(self) -> None:
+        if "torch" in sys.modules:  # a learned policy (the scripted ones never import torch)
+            sys.modules["torch"].set_num_threads(self.params.threads)
         self.policy.reset()
         if self.params.record:
             Path(self.params.record).parent.mkdir(parents=True, exist_ok=True)

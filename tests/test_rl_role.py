@@ -231,3 +231,24 @@ def test_rl_resets_the_policy_when_the_sim_episode_changes():
     role.step({"r1_observation": _snapshot(6, obs), "world_truth": None})  # truth stale: no reset
     # reset before answering frames 2 (episode 0 -> 1) and 5 (1 -> 4), never on the first frame
     assert resets == [2, 5] and len(written) == 7
+
+
+def test_rl_runs_a_learned_policy_on_its_own_torch_threads():
+    import torch
+
+    from avsn.runtime.params_check import RoleParamsError
+
+    with pytest.raises(RoleParamsError, match="threads: expected a positive torch thread count, got 0"):
+        RLRole.validate_params(RLRole.Params(policy="random", threads=0))
+    ctx = RoleContext(
+        "unit", RoleConfig(name="rl", kind="rl"), 0, load_layout(), "realtime", logging.getLogger("rl")
+    )
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        RLRole(ctx, RLRole.Params(policy="random", policy_params={"seed": 0})).setup()
+        # one thread by default: with two, the policy step stalled whenever the attention model held
+        # the other core (r1_action p99 136 ms against 22 ms, docs/benchmarks.md)
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
