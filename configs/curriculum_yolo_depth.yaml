@@ -5,6 +5,10 @@
 #   avsn-train curriculum --config configs/curriculum_yolo_depth.yaml \
 #       --start-from ../data/runs/av/branches/1_obstacles --logdir ../data/runs/yolo_depth
 # Without --start-from it trains these stages from scratch (not the paper's experiment).
+# With no attention model an environment step costs 4-6 ms of CPU (Inspection with 0 and 3
+# pedestrians, Island, Construction; measured 2026-12-15), so the
+# four workers take about 0.15 of a core at the run's rate and the learner gets both cores in every
+# stage (learner_threads: 2; docs/agent.md).
 train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs: {camera: fast, detector: sim, depth: sim, heat: none, mode: train}
@@ -16,6 +20,7 @@ stages:
       success: {attempts: 30, at_least: 0.6}
       plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
     max_steps: 80000
+    learner_threads: 2
   - name: ped2
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 2}
@@ -23,19 +28,23 @@ stages:
       success: {attempts: 30, at_least: 0.6}
       plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
     max_steps: 80000
+    learner_threads: 2
   - name: ped3
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 3}
     advance:
       plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
     max_steps: 100000
+    learner_threads: 2
   - name: island
     env: avsn/Island-v0
     advance:
       plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
     max_steps: 120000
+    learner_threads: 2
   - name: construction
     env: avsn/Construction-v0
     advance:
       plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
     max_steps: 120000
+    learner_threads: 2
