@@ -38,10 +38,12 @@ tiny:
 # The AVSN agent (docs/agent.md, "The AVSN training preset"): the size1m model with the 2023
 # paper's strided CNN in channels_last memory and the world model's training functions compiled:
 # the reference CNN at full 96 x 96 resolution costs ~10x more on a CPU for the same stages.
-# Learning rates of the 2023 paper (world model 1e-4, actor and critic 3e-5) rather than the 2024
-# code's 4e-5 for all: a CPU affords ~20k updates in the curriculum's 16 h, where the reference's
-# 4e-5 is set for 10^5-10^6; at 4e-5 a first run's world model had not yet learned, after 1.2k
-# updates, that the action changes the reward (docs/results/curriculum_av).
+# Learning rate 1e-4 for world model, actor and critic, the rate every learning evidence run used
+# (CartPole on 2 seeds, the pixel grid), rather than the 2024 code's 4e-5: a CPU affords ~20k
+# updates in the curriculum's 16 h, where the reference's 4e-5 is set for 10^5-10^6; at 4e-5 a
+# first run's world model had not yet learned, after 1.2k updates, that the action changes the
+# reward (docs/results/curriculum_av). (Until 2026-12-15 17:20 actor and critic ran at the 2023
+# paper's 3e-5: 3.3x slower than in any evidence run.)
 avsn:
   rssm: {deter: 512, hidden: 64, classes: 4}
   enc: {depth: 4, units: 64, cnn: stride, channels_last: true}
@@ -50,7 +52,7 @@ avsn:
   dec: {depth: 4, units: 64, cnn: stride, channels_last: true, vector_trunk: per_key}
   heads: {units: 64}
   # the reward head at its own 1e-3 (docs/agent.md, "When the learning does not come")
-  opt: {lr: 1.0e-4, ac_lr: 3.0e-5, reward_lr: 1.0e-3, warmup: 200}
+  opt: {lr: 1.0e-4, ac_lr: 1.0e-4, reward_lr: 1.0e-3, warmup: 200}
   # the CPU-budget schedule every learning evidence run of docs/agent/README.md used (CartPole on
   # 2 seeds, the pixel grid): half the reference's sequence length and imagination from the last 8
   # posterior states of each sequence; 1.1 s per update here instead of 2.5 s (docs/agent.md)
