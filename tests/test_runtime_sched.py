@@ -108,7 +108,8 @@ def test_a_policy_this_process_may_not_set_exits_2_before_anything_exists(
 def test_permission_follows_the_limits(monkeypatch):
     no_privilege(monkeypatch)
     assert sched.permission_problem(sched.FAIR) is None
-    assert sched.permission_problem(sched.Scheduling("nice", nice=5)) is None  # up is always allowed
+    gentler = min(19, os.getpriority(os.PRIO_PROCESS, 0) + 5)  # the suite may itself run niced
+    assert sched.permission_problem(sched.Scheduling("nice", nice=gentler)) is None  # up is always allowed
     limits = {resource.RLIMIT_RTPRIO: (20, 20), resource.RLIMIT_NICE: (30, 30)}  # rtprio 20, nice -10
     monkeypatch.setattr(resource, "getrlimit", lambda which: limits.get(which, (0, 0)))
     assert sched.permission_problem(sched.Scheduling("fifo", fifo_priority=20)) is None
