@@ -89,6 +89,8 @@ def stage_summary(logdir: Path) -> list[dict]:
 
 
 def plot(logdir: str | Path, out: str | Path) -> Path:
+    """Figure 4 of a curriculum run: episodic returns and the reward per env step, with the stage
+    starts marked, and the goal success per stage; written to ``out``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -97,15 +99,23 @@ def plot(logdir: str | Path, out: str | Path) -> Path:
     logdir = Path(logdir)
     eps = [json.loads(ln) for ln in (logdir / "episodes.jsonl").read_text().splitlines() if ln]
     stages = json.loads((logdir / STATE).read_text())["stages"]
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [3, 1]})
+    lines = [json.loads(ln) for ln in (logdir / "metrics.jsonl").read_text().splitlines() if ln]
+    rates = [(ln["env_steps"], ln["reward_per_step"]) for ln in lines if "reward_per_step" in ln]
+    fig, (ax, rx, bx) = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [3, 2, 1]})
     if eps:
         x = np.array([e["env_steps"] for e in eps])
         y = np.array([e["return"] for e in eps])
         ax.plot(x, y, ".", alpha=0.35, label="episode")
         k = max(1, min(10, len(y) // 5))
         ax.plot(x[k - 1 :], np.convolve(y, np.ones(k) / k, "valid"), "-", label=f"mean of {k}")
+    if rates:
+        rx.plot(*zip(*rates, strict=True), "-", lw=0.8)
+    rx.set_xlabel("env steps")
+    rx.set_ylabel("reward per env step")
+    rx.set_title("between metric lines (every log_every steps)", fontsize=9)
     for st in stages:
         ax.axvline(st["start_steps"], color="gray", ls="--", lw=0.8)
+        rx.axvline(st["start_steps"], color="gray", ls="--", lw=0.8)
         ax.text(
             st["start_steps"],
             1.0,

@@ -86,6 +86,7 @@ class Trainer:
         self.reset_loop()
         self.outcomes: list[int] = []  # goal attempts in order: 1 reached, 0 timed out (info["events"])
         self.reward_total = 0.0  # summed over every live step of every environment
+        self.log_mark = (0, 0.0)  # (env_steps, reward_total) at the last metric line
         self.tags: dict = {}  # added to every log line (the curriculum's stage)
         self.extra: dict = {}  # a caller's plain-data state, saved and restored with the checkpoint
         self.log = RunLog(self.logdir, tcfg.tensorboard)
@@ -204,6 +205,7 @@ class Trainer:
                     "ratio_prev": self.should_train.prev,
                     "outcomes": list(self.outcomes),
                     "reward_total": self.reward_total,
+                    "log_mark": list(self.log_mark),
                 },
                 "loop": {
                     "obs": self.obs,
@@ -244,6 +246,9 @@ class Trainer:
         self.wall_s = c["wall_s"]
         self.should_train.prev = c["ratio_prev"]
         self.outcomes, self.reward_total = list(c["outcomes"]), float(c["reward_total"])
+        # (checkpoints before the mark existed: count the first interval from the resume)
+        steps, total = c.get("log_mark", (self.env_steps, self.reward_total))
+        self.log_mark = (int(steps), float(total))
         self.extra = ckpt["extra"]
         if ckpt["envs"] is not None:
             self.envs.close()
@@ -266,7 +271,11 @@ class Trainer:
         head = {"env_steps": self.env_steps, "grad_steps": self.grad_steps, "wall_s": round(self.wall_s, 2)}
         # goal attempts so far (AVSN worlds; 0 elsewhere): visible long before a 6000-step episode ends
         goals = {"goal_attempts": len(self.outcomes), "goals_reached": int(sum(self.outcomes))}
-        return self.log.write({**head, "episodes": self.episodes, **goals}, self.tags, fps, gps)
+        # the learning curve between episode ends (an AVSN training episode is 6000 steps long)
+        steps, total = self.env_steps - self.log_mark[0], self.reward_total - self.log_mark[1]
+        self.log_mark = (self.env_steps, self.reward_total)
+        rate = {"reward_per_step": total / steps} if steps > 0 else {}
+        return self.log.write({**head, "episodes": self.episodes, **goals, **rate}, self.tags, fps, gps)
 
     def resume_if_saved(self) -> bool:
         if not (self.logdir / CHECKPOINT).exists():

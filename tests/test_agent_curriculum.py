@@ -19,6 +19,7 @@ from avsn.agent.curriculum import (
     criterion_met,
     load_curriculum,
 )
+from avsn.agent.curriculum_cli import plot
 from avsn.agent.curriculum_run import CurriculumRunner
 from avsn.agent.episode_stats import EpisodeStats
 from avsn.checkpoint import seed_everything
@@ -186,6 +187,11 @@ def test_stages_advance_at_their_caps_and_a_stopped_run_resumes_in_its_stage(tmp
     assert {ln["stage"] for ln in lines if ln["env_steps"] > 40} == {"barto"}
     progress = json.loads((tmp_path / "run" / "progress.json").read_text())
     assert progress["done"] and progress["env_steps"] == 100 and progress["stages"] == 2
+    # CartPole pays 1 per live step; its Sutton-Barto reward 0, and -1 when the pole falls
+    assert all(0.5 < ln["reward_per_step"] <= 1.0 for ln in lines if ln["stage"] == "short")
+    assert all(-1.0 <= ln["reward_per_step"] <= 0.0 for ln in lines if ln["stage"] == "barto")
+    fig = plot(tmp_path / "run", tmp_path / "fig4.png")  # Figure 4 of the run
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 class RecordsThreads(CurriculumRunner):

@@ -166,3 +166,26 @@ def test_metrics_lines_count_goal_attempts_as_they_happen(tmp_path):
     last = lines[-1]
     assert last["env_steps"] == 25
     assert (last["goal_attempts"], last["goals_reached"]) == (7, 5)
+
+
+class HalfPerStep(GoalEvents):
+    """GoalEvents' 10-step episodes, paying 0.5 on every step."""
+
+    def step(self, action):
+        obs, _, term, trunc, info = super().step(action)
+        return obs, 0.5, term, trunc, info
+
+
+def test_metrics_lines_give_the_reward_per_step_since_the_last_line(tmp_path):
+    gym.register("avsn-test/HalfPerStep-v0", entry_point=HalfPerStep)
+    try:
+        tr = Trainer(tiny(tmp_path, env="avsn-test/HalfPerStep-v0", envs=1, policy="random", log_every=5))
+        tr.run(until_steps=25)
+        tr.close()
+    finally:
+        gym.registry.pop("avsn-test/HalfPerStep-v0")
+    lines = [json.loads(ln) for ln in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    # steps 11 and 22 are the autoresets (no reward): 2.0 of a possible 2.5 in those two intervals
+    assert [(ln["env_steps"], ln["reward_per_step"]) for ln in lines] == [
+        (5, 0.5), (10, 0.5), (15, 0.4), (20, 0.5), (25, 0.4)
+    ]  # fmt: skip
