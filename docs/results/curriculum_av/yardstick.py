@@ -3,6 +3,7 @@ learning curve of that stage is read against (README.md here).
 
     python docs/results/curriculum_av/yardstick.py goal_seek_scan --steps 3000 --seed 1
     python docs/results/curriculum_av/yardstick.py random --steps 3000 --seed 1
+    python docs/results/curriculum_av/yardstick.py dreamer --checkpoint ../data/runs/av3/policy.pt
 
 Runs the policy in the first stage's environment (Inspection, 30 % of its obstacles, no pedestrians,
 heat off, 207 s goal timeouts) and prints one JSON line: the reward per step, each reward term per
@@ -25,9 +26,13 @@ def main() -> None:
     p.add_argument("policy", help="a name in avsn.registry.POLICIES (goal_seek_scan, random, nav2, ...)")
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--checkpoint", help="the dreamer policy's weights (a run's policy.pt)")
     args = p.parse_args()
     source = EnvSource("inspection", **STAGE_1, env_kwargs=ENV)
-    policy = load_policy(args.policy, **({"seed": args.seed} if args.policy == "random" else {}))
+    kwargs = {"seed": args.seed} if args.policy == "random" else {}
+    if args.checkpoint:
+        kwargs["checkpoint"] = args.checkpoint
+    policy = load_policy(args.policy, **kwargs)
     inputs, _ = source.reset(args.seed)
     policy.reset()
     terms: dict[str, float] = {}
@@ -43,6 +48,8 @@ def main() -> None:
     source.close()
     per_step = {name: round(v / args.steps, 4) for name, v in terms.items()}
     head = {"policy": args.policy, "steps": args.steps, "seed": args.seed}
+    if args.checkpoint:
+        head["checkpoint"] = args.checkpoint
     head.update(goals=goals, timeouts=timeouts)
     print(json.dumps({**head, "reward_per_step": per_step["total"], "terms_per_step": per_step}))
 
