@@ -51,14 +51,19 @@ def action_groups(num_actions: int) -> dict[str, np.ndarray]:
     return {f: np.array([getattr(a, f) for a in acts]) for f in ("speed_i", "heading_i", "pan_i")}
 
 
+def predicted_after(agent: Dreamer, deter: torch.Tensor, stoch: torch.Tensor, actions) -> np.ndarray:
+    """Predicted reward [E, K] one imagined step after each of the K ``actions``, from E states."""
+    e, k = deter.shape[0], len(actions)
+    with torch.no_grad():
+        d = deter.repeat_interleave(k, 0)
+        s = stoch.repeat_interleave(k, 0)
+        d, s, _ = agent.rssm.img_step(d, s, agent.onehot(torch.as_tensor(actions).repeat(e)))
+        return agent.value(agent.reward, agent.feat(d, s)).pred().reshape(e, k).numpy()
+
+
 def predicted_spread(agent: Dreamer, deter: torch.Tensor, stoch: torch.Tensor) -> np.ndarray:
     """Predicted reward [E, A] one imagined step after each of the A actions, from E states."""
-    e, a = deter.shape[0], agent.num_actions
-    with torch.no_grad():
-        d = deter.repeat_interleave(a, 0)
-        s = stoch.repeat_interleave(a, 0)
-        d, s, _ = agent.rssm.img_step(d, s, agent.onehot(torch.arange(a).repeat(e)))
-        return agent.value(agent.reward, agent.feat(d, s)).pred().reshape(e, a).numpy()
+    return predicted_after(agent, deter, stoch, list(range(agent.num_actions)))
 
 
 def replay_means(replay_path: Path, groups: dict[str, np.ndarray]) -> dict[str, list[float]]:
@@ -92,8 +97,9 @@ def r2_score(pred: np.ndarray, target: np.ndarray) -> float | None:
     return float(1.0 - ((pred - target) ** 2).sum() / var) if var > 0 else None  # None: constant
 
 
-def posterior_reads(agent: Dreamer, batch: dict[str, np.ndarray]) -> dict:
-    """What the decoder and the reward head recover from the posterior state of replayed sequences."""
+def posterior(agent: Dreamer, batch: dict[str, np.ndarray]):
+    """The observation keys flattened to [B*T, ...] and the posterior states [B*T, ...] of
+    replayed sequences [B, T]."""
     b, t = batch["is_first"].shape
     tb = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in batch.items()}
     flat = {k: tb[k].reshape(b * t, *tb[k].shape[2:]) for k in agent.spec}
@@ -102,7 +108,58 @@ def posterior_reads(agent: Dreamer, batch: dict[str, np.ndarray]) -> dict:
     with torch.no_grad():
         tokens = agent.encoder(flat).reshape(b, t, -1)
         deter, stoch, _ = agent.rssm.observe(tokens, prevact, tb["is_first"].bool())
-        deter, stoch = deter.reshape(b * t, -1), stoch.reshape(b * t, *stoch.shape[2:])
+    return flat, deter.reshape(b * t, -1), stoch.reshape(b * t, *stoch.shape[2:])
+
+
+def steering(agent: Dreamer, batch: dict[str, np.ndarray], deter, stoch, min_bearing_rad=0.5) -> dict:
+    """Does the world model know that turning toward the goal pays? For replayed states whose goal
+    is at least ``min_bearing_rad`` off the nose: the predicted one-step reward after each turn
+    toward it minus that after the mirrored turn away (the same |turn|, so the same spin penalty),
+    at the fastest speed with the window held. Beside it, the replay's own answer: the reward over
+    the two steps after the turns it took toward and away (the rover's turn spreads over two).
+    The turn itself earns little at once (the progress comes while driving after it), so also the
+    critic's value of states facing the goal (within the bound) against the others."""
+    bearing = batch["target"][..., 1]  # [B, T], radians, counter-clockwise positive like the offsets
+    offsets = np.asarray(action_codec.HEADING_OFFSETS_RAD)
+    straight = int(np.argmin(np.abs(offsets)))
+    turns = [(straight + k, straight - k) for k in range(1, straight)]  # (left, right) mirrored
+    speed = len(action_codec.SPEEDS_MPS) - 1
+    acts = [action_codec.encode(speed, h, action_codec.PAN_HOLD) for pair in turns for h in pair]
+    sel = np.abs(bearing.reshape(-1)) >= min_bearing_rad
+    out: dict = {"min_bearing_rad": min_bearing_rad, "states": int(sel.sum())}
+    if sel.any():
+        keep = torch.from_numpy(sel)
+        r = predicted_after(agent, deter[keep], stoch[keep], acts).reshape(-1, len(turns), 2)
+        left = bearing.reshape(-1)[sel][:, None] > 0
+        delta = np.where(left, r[..., 0] - r[..., 1], r[..., 1] - r[..., 0])  # [N, turns]
+        out["model_toward_minus_away"] = float(delta.mean())
+        out["model_share_of_states_preferring_toward"] = float((delta.mean(1) > 0).mean())
+        out["model_by_turn_deg"] = {
+            f"{np.degrees(offsets[lt]):.0f}": float(delta[:, i].mean()) for i, (lt, _) in enumerate(turns)
+        }
+    # the signal a turn toward the goal earns later: does the critic value facing the goal?
+    with torch.no_grad():
+        value = agent.value(agent.critic, agent.feat(deter, stoch)).pred().numpy()  # [B*T]
+    facing = np.abs(bearing.reshape(-1)) < min_bearing_rad
+    for name, m in (("facing", facing), ("off", ~facing)):
+        out[f"critic_value_goal_{name}"] = float(value[m].mean()) if m.any() else None
+    heading = np.array([action_codec.decode(int(a)).heading_i for a in batch["action"].reshape(-1)])
+    heading = heading.reshape(batch["action"].shape)[:, :-2]
+    turn = np.sign(offsets[heading]) * (np.abs(offsets[heading]) < np.pi)  # the 180 deg one is neither
+    side = np.sign(bearing[:, :-2]) * (np.abs(bearing[:, :-2]) >= min_bearing_rad)
+    after = batch["reward"][:, 1:-1] + batch["reward"][:, 2:]
+    fresh = ~(batch["is_first"][:, 1:-1] | batch["is_first"][:, 2:])
+    for name, mask in (("toward", turn * side > 0), ("away", turn * side < 0)):
+        m = mask & fresh
+        out[f"replay_reward_2_steps_after_{name}"] = float(after[m].mean()) if m.any() else None
+        out[f"replay_turns_{name}"] = int(m.sum())
+    return out
+
+
+def posterior_reads(agent: Dreamer, batch: dict[str, np.ndarray], flat, deter, stoch) -> dict:
+    """What the decoder and the reward head recover from the posterior state of replayed sequences."""
+    b, t = batch["is_first"].shape
+    with torch.no_grad():
         pred = agent.decoder(deter, stoch.flatten(1))
         reward = agent.value(agent.reward, agent.feat(deter, stoch)).pred().numpy()
     keys, inputs = {}, []
@@ -160,8 +217,15 @@ def probe(run_dir: Path) -> dict:
     if (run_dir / REPLAY).exists():
         out["replay_by_group"] = replay_means(run_dir / REPLAY, groups)
         batch = replay_windows(run_dir / REPLAY, 32, agent.cfg.batch_length, np.random.default_rng(0))
-        out["posterior_reads"] = posterior_reads(agent, batch)
+        flat, deter, stoch = posterior(agent, batch)
+        out["posterior_reads"] = posterior_reads(agent, batch, flat, deter, stoch)
+        if num_actions == action_codec.NUM_ACTIONS and "target" in batch:
+            out["steering"] = steering(agent, batch, deter, stoch)
     return out
+
+
+def _fmt(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
 
 
 def _fmt_r2(r2: float | None) -> str:
@@ -190,6 +254,23 @@ def render(res: dict) -> str:
         lines.append(
             f"  reward: reward head R2 {_fmt_r2(reads['reward_head_r2'])}; a linear fit on the step's "
             f"own observation vectors, held out: R2 {_fmt_r2(reads['reward_linear_in_observation_r2'])}"
+        )
+    if st := res.get("steering"):
+        lines.append(
+            f"steering, {st['states']} replayed states with the goal >= {st['min_bearing_rad']} rad off "
+            "the nose: predicted reward after a turn toward it minus the mirrored turn away"
+        )
+        if "model_toward_minus_away" in st:
+            by = ", ".join(f"{deg} deg {v:+.3f}" for deg, v in st["model_by_turn_deg"].items())
+            share = st["model_share_of_states_preferring_toward"]
+            mean = st["model_toward_minus_away"]
+            lines.append(f"  model: {mean:+.3f} ({by}); toward preferred in {share:.0%} of them")
+        vf, vo = (_fmt(st[f"critic_value_goal_{w}"]) for w in ("facing", "off"))
+        lines.append(f"  critic value of the posterior states: goal within the bound {vf}, off it {vo}")
+        rt, ra = (_fmt(st[f"replay_reward_2_steps_after_{w}"]) for w in ("toward", "away"))
+        lines.append(
+            f"  replay: reward over the 2 steps after a turn toward {rt} ({st['replay_turns_toward']} "
+            f"turns), away {ra} ({st['replay_turns_away']})"
         )
     return "\n".join(lines)
 

@@ -4,7 +4,15 @@ run folder end to end."""
 import numpy as np
 
 from avsn import action_codec
-from avsn.agent.action_probe import action_groups, main, posterior_reads, probe, replay_means, replay_windows
+from avsn.agent.action_probe import (
+    action_groups,
+    main,
+    posterior,
+    posterior_reads,
+    probe,
+    replay_means,
+    replay_windows,
+)
 from avsn.agent.train_config import TrainConfig
 from avsn.agent.trainer import Trainer
 
@@ -66,8 +74,45 @@ def test_posterior_reads_score_the_reward_against_the_observation(tmp_path):
     (key,) = tr.agent.spec  # CartPole's one vector
     # a reward that is exactly a spin penalty on the observation: -2 |x_3| (x_3: pole angular velocity)
     batch["reward"] = (-2.0 * np.abs(batch[key][..., 3])).astype(np.float32)
-    reads = posterior_reads(tr.agent, batch)
+    reads = posterior_reads(tr.agent, batch, *posterior(tr.agent, batch))
     assert reads["sequences"] == [8, 8] and set(reads["keys"]) == {key}
     # symlog(x) and |symlog(x)| are nearly x and |x| for these small values: the fit is close to exact
     assert reads["reward_linear_in_observation_r2"] > 0.95
     assert reads["reward_head_r2"] < 0.5  # 40 env steps of training have not learned it
+
+
+def test_steering_sorts_the_replays_turns_by_the_goals_side():
+    import torch
+
+    from avsn.agent.action_probe import steering
+    from avsn.agent.dreamer import Dreamer
+    from avsn.agent.dreamer_config import make_config
+    from avsn.agent.spaces import ObsKey
+
+    torch.manual_seed(0)
+    agent = Dreamer({"target": ObsKey("vector", (2,))}, 180, make_config("tiny"))
+    b, t = 2, 12
+    toward = action_codec.encode(4, 9, 1)  # +90 deg: counter-clockwise, the goal's side (bearing +1)
+    away = action_codec.encode(4, 3, 1)  # -90 deg
+    ahead = action_codec.encode(4, 6, 1)
+    action = np.full((b, t), ahead)
+    action[:, [0, 6]], action[:, [3, 9]] = toward, away
+    reward = np.zeros((b, t), np.float32)
+    reward[:, [1, 2, 7, 8]], reward[:, [4, 5, 10, 11]] = 1.0, -1.0  # the two steps after each turn
+    batch = {
+        "target": np.tile(np.array([5.0, 1.0], np.float32), (b, t, 1)),  # 5 m away, 1 rad to the left
+        "action": action,
+        "reward": reward,
+        "is_first": np.zeros((b, t), bool),
+        "is_last": np.zeros((b, t), bool),
+        "is_terminal": np.zeros((b, t), bool),
+    }
+    batch["is_first"][:, 0] = True
+    _, deter, stoch = posterior(agent, batch)
+    st = steering(agent, batch, deter, stoch)
+    assert st["states"] == b * t  # every state has its goal 1 rad off the nose
+    assert (st["replay_turns_toward"], st["replay_turns_away"]) == (2 * b, 2 * b)
+    assert (st["replay_reward_2_steps_after_toward"], st["replay_reward_2_steps_after_away"]) == (2.0, -2.0)
+    assert set(st["model_by_turn_deg"]) == {"30", "60", "90", "120", "150"}
+    assert 0.0 <= st["model_share_of_states_preferring_toward"] <= 1.0
+    assert st["critic_value_goal_facing"] is None and st["critic_value_goal_off"] is not None
