@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import multiprocessing
 import signal
 from typing import Any
 
@@ -26,7 +27,10 @@ VECTOR_MODES = ("sync", "async")
 def _worker_env(
     env_id: str, kwargs: dict[str, Any], env_modules: tuple[str, ...], threads: int, worker: bool
 ):
-    if worker:
+    # AsyncVectorEnv also calls this in the learner's own process, once, for the spaces: only a
+    # worker process (one with a parent) may change its signals and threads, else a learner that
+    # switched environments mid-run (a curriculum stage) would ignore SIGTERM from then on
+    if worker and multiprocessing.parent_process() is not None:
         import torch
 
         # the learner alone handles Ctrl-C and SIGTERM (it saves, then closes the workers)

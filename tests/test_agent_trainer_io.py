@@ -189,3 +189,22 @@ def test_metrics_lines_give_the_reward_per_step_since_the_last_line(tmp_path):
     assert [(ln["env_steps"], ln["reward_per_step"]) for ln in lines] == [
         (5, 0.5), (10, 0.5), (15, 0.4), (20, 0.5), (25, 0.4)
     ]  # fmt: skip
+
+
+def test_making_async_workers_leaves_the_learners_signals_and_threads_alone():
+    from avsn.agent.collect import make_vector_env
+    from avsn.agent.progress import StopRequest
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        with StopRequest() as stop:  # a curriculum switching environments mid-run
+            envs = make_vector_env("CartPole-v1", 2, vector="async", worker_threads=1)
+            envs.close()
+            # gymnasium builds one environment in this process for the spaces: it used to set
+            # SIGTERM to "ignore" here, so a run past its first stage could no longer be stopped
+            assert signal.getsignal(signal.SIGTERM) == stop._handle
+            assert signal.getsignal(signal.SIGINT) == stop._handle
+            assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
