@@ -91,6 +91,10 @@ class Poller:
             return None
         if snap.seq <= self.last_seq:
             return None
+        return self._take(snap)
+
+    def _take(self, snap: Snapshot) -> Captured:
+        """Count ``snap`` as seen, and the publishes since the last one taken as missed."""
         if self.last_seq == 0:
             self.before_first = snap.seq - 1
         else:
@@ -109,16 +113,9 @@ class Poller:
         if self.last_seq == 0:
             snap = self.poll()
             return [] if snap is None else [snap]
-        out = []
-        for number in range(self.last_seq + 1, self.block.publish_count + 1):
-            snap = self.block.read_number(number)
-            if not snap.ok:  # Overwritten: its slot was reused before this poller looked
-                continue
-            self.dropped += snap.seq - self.last_seq - 1
-            self.last_seq = snap.seq
-            self.seen += 1
-            out.append(_captured(self.name, snap))
-        return out
+        snaps = (self.block.read_number(n) for n in range(self.last_seq + 1, self.block.publish_count + 1))
+        # an Overwritten one had its slot reused before this poller looked: _take counts it missed
+        return [self._take(snap) for snap in snaps if snap.ok]
 
     def close(self) -> None:
         self.block.close()

@@ -323,12 +323,12 @@ class Block:
             self.failures += 1
             hdr[_H_FAILURES] += 1
             return Torn(self.max_retries + 1)
-        _, capture_ns, _, frame_id, _, _ = buf[:48].view(np.int64).tolist()
+        meta = buf[:48].view(np.int64).tolist()  # seq, capture, publish, frame, valid, number
         if max_age_s is not None:
-            age_ns = time.monotonic_ns() - capture_ns
+            age_ns = time.monotonic_ns() - meta[_M_CAPTURE]
             if age_ns > max_age_s * 1e9:
-                return Stale(age_ns * 1e-9, max_age_s, frame_id)
-        return self._snapshot(buf)
+                return Stale(age_ns * 1e-9, max_age_s, meta[_M_FRAME])
+        return self._snapshot(buf, meta)
 
     def read_number(self, number: int) -> Snapshot | Empty | Overwritten:
         """Copy out publish ``number`` (1 = the first write) while the ring still holds it: the N
@@ -345,14 +345,15 @@ class Block:
                 continue  # another publish, or this one being overwritten right now
             buf = np.empty(self.spec.slot_size, np.uint8)
             np.copyto(buf, self._slots_u8[i])
-            if int(meta[_M_SEQ]) == s1 and int(buf[40:48].view(np.int64)[0]) == number:
-                return self._snapshot(buf)
+            copied = buf[:48].view(np.int64).tolist()
+            if int(meta[_M_SEQ]) == s1 and copied[_M_NUMBER] == number:
+                return self._snapshot(buf, copied)
             break  # the writer took the slot during the copy
         return Overwritten(number)
 
-    def _snapshot(self, buf: np.ndarray) -> Snapshot:
-        """The Snapshot of a private copy of one slot (meta, then the fields)."""
-        _, capture_ns, publish_ns, frame_id, valid, number = buf[:48].view(np.int64).tolist()
+    def _snapshot(self, buf: np.ndarray, meta: list[int]) -> Snapshot:
+        """The Snapshot of a private copy of one slot, given its meta words as read from it."""
+        _, capture_ns, publish_ns, frame_id, valid, number = meta
         rec = buf.view(self._slot_dtype)  # shape (1,): [0] gives an array field or a numpy scalar
         data = {name: rec[name][0] for name in self._names}
         return Snapshot(number, capture_ns, publish_ns, frame_id, valid != 0, data, buf)
