@@ -125,12 +125,13 @@ def steering(agent: Dreamer, batch: dict[str, np.ndarray], deter, stoch, min_bea
     turns = [(straight + k, straight - k) for k in range(1, straight)]  # (left, right) mirrored
     speed = len(action_codec.SPEEDS_MPS) - 1
     acts = [action_codec.encode(speed, h, action_codec.PAN_HOLD) for pair in turns for h in pair]
-    sel = np.abs(bearing.reshape(-1)) >= min_bearing_rad
+    flat_bearing = bearing.reshape(-1)
+    sel = np.abs(flat_bearing) >= min_bearing_rad  # the goal off the nose; ~sel: facing it
     out: dict = {"min_bearing_rad": min_bearing_rad, "states": int(sel.sum())}
     if sel.any():
         keep = torch.from_numpy(sel)
         r = predicted_after(agent, deter[keep], stoch[keep], acts).reshape(-1, len(turns), 2)
-        left = bearing.reshape(-1)[sel][:, None] > 0
+        left = flat_bearing[sel][:, None] > 0
         delta = np.where(left, r[..., 0] - r[..., 1], r[..., 1] - r[..., 0])  # [N, turns]
         out["model_toward_minus_away"] = float(delta.mean())
         out["model_share_of_states_preferring_toward"] = float((delta.mean(1) > 0).mean())
@@ -140,11 +141,9 @@ def steering(agent: Dreamer, batch: dict[str, np.ndarray], deter, stoch, min_bea
     # the signal a turn toward the goal earns later: does the critic value facing the goal?
     with torch.no_grad():
         value = agent.value(agent.critic, agent.feat(deter, stoch)).pred().numpy()  # [B*T]
-    facing = np.abs(bearing.reshape(-1)) < min_bearing_rad
-    for name, m in (("facing", facing), ("off", ~facing)):
+    for name, m in (("facing", ~sel), ("off", sel)):
         out[f"critic_value_goal_{name}"] = float(value[m].mean()) if m.any() else None
-    heading = np.array([action_codec.decode(int(a)).heading_i for a in batch["action"].reshape(-1)])
-    heading = heading.reshape(batch["action"].shape)[:, :-2]
+    heading = action_groups(agent.num_actions)["heading_i"][batch["action"].astype(int)][:, :-2]
     turn = np.sign(offsets[heading]) * (np.abs(offsets[heading]) < np.pi)  # the 180 deg one is neither
     side = np.sign(bearing[:, :-2]) * (np.abs(bearing[:, :-2]) >= min_bearing_rad)
     after = batch["reward"][:, 1:-1] + batch["reward"][:, 2:]
