@@ -2,7 +2,7 @@
 
     avsn-train curriculum --config configs/curriculum_active_vision.yaml --logdir runs/av
     avsn-train curriculum --config configs/curriculum_yolo_depth.yaml \
-        --start-from runs/av/branches/1_obstacles --logdir runs/yolo_depth   # an ablation, from a branch
+        --start-from runs/av/branches/2_obstacles --logdir runs/yolo_depth   # an ablation, from a branch
     avsn-train curriculum --plot runs/av --out fig4.png      # return over the curriculum + success per stage
 
 Rerunning the same command continues the run in ``--logdir`` from its last checkpoint (stage,
@@ -20,12 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from avsn.checkpoint import seed_everything
+from avsn.checkpoint import CheckpointFormatError, seed_everything
 from avsn.cli_help import HelpParser
 from avsn.config import ConfigError
 
 from .curriculum import CurriculumError, check_curriculum, load_curriculum
 from .curriculum_run import STATE, CurriculumRunner
+from .weights import check_reset
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,6 +37,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--start-from",
         metavar="DIR",
         help="another run's branch folder (RUN/branches/<k>_<stage>) to start from (overrides start_from)",
+    )
+    p.add_argument(
+        "--init-weights",
+        metavar="POLICY",
+        help="a policy file (e.g. a milestone under policies/) whose weights a new run starts from; "
+        "empty replay, fresh optimizer (a resumed run ignores it)",
+    )
+    p.add_argument(
+        "--init-reset",
+        metavar="NETS",
+        default="",
+        help="comma-separated networks of --init-weights to leave freshly initialized (e.g. actor)",
     )
     p.add_argument(
         "--set",
@@ -163,12 +176,27 @@ def main(argv: list[str] | None = None) -> int:
             cur = dataclasses.replace(cur, start_from=args.start_from)
         if args.threads is not None or args.start_from:
             check_curriculum(cur, f"{args.config} (with --threads / --start-from)")
-    except (CurriculumError, ConfigError) as e:
+        reset = tuple(n for n in args.init_reset.split(",") if n)
+        if reset and not args.init_weights:
+            raise CurriculumError("--init-reset: give --init-weights too (the networks are the file's)")
+        if args.init_weights:
+            if args.start_from:
+                raise CurriculumError("--init-weights: a run starts from a branch or from weights, not both")
+            check_reset(args.init_weights, list(reset))
+    except (CurriculumError, ConfigError, ValueError, OSError, CheckpointFormatError) as e:
         print(f"avsn-train curriculum: {e}", file=sys.stderr)
         return 2
     seed_everything(args.seed)  # the entry point owns global state
     try:
-        runner = CurriculumRunner(cur, args.logdir, args.seed, args.device, progress=not args.no_progress)
+        runner = CurriculumRunner(
+            cur,
+            args.logdir,
+            args.seed,
+            args.device,
+            progress=not args.no_progress,
+            init_weights=args.init_weights,
+            init_reset=reset,
+        )
     except (ConfigError, ValueError) as e:
         print(f"avsn-train curriculum: {e}", file=sys.stderr)
         return 2

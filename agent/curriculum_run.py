@@ -31,7 +31,7 @@ from .curriculum import Curriculum, Stage, criterion_met, train_presets
 from .progress import StopRequest
 from .train_config import TrainConfig
 from .trainer import CHECKPOINT, POLICY, REPLAY, Trainer
-from .weights import export_policy
+from .weights import export_policy, init_from_policy
 
 log = logging.getLogger("avsn.agent")
 
@@ -74,6 +74,7 @@ class CurriculumState:
     history: list[StageRecord] = field(default_factory=list)
     done: bool = False
     branched_from: str | None = None
+    init_from: str | None = None  # the policy file a fresh run's weights came from
 
 
 def train_config(cur: Curriculum, logdir: str, seed: int, device: str, stage: int = 0) -> TrainConfig:
@@ -112,8 +113,17 @@ def _write_json(path: Path, data) -> None:
 
 class CurriculumRunner:
     def __init__(
-        self, cur: Curriculum, logdir: str | Path, seed: int = 0, device: str = "auto", progress=True
+        self,
+        cur: Curriculum,
+        logdir: str | Path,
+        seed: int = 0,
+        device: str = "auto",
+        progress=True,
+        init_weights: str | None = None,
+        init_reset: tuple[str, ...] = (),
     ):
+        """``init_weights``: a policy file whose weights a *fresh* run starts from (its networks in
+        ``init_reset`` keep their fresh initialization); a resumed run ignores it."""
         self.cur = cur
         self.logdir = Path(logdir)
         tcfg = train_config(cur, str(self.logdir), seed, device, stage_hint(self.logdir, len(cur.stages)))
@@ -139,6 +149,14 @@ class CurriculumRunner:
                     st.name,
                     self.trainer.env_steps,
                 )
+        fresh = self.trainer.env_steps == 0 and not self.state.history
+        if init_weights and fresh:
+            meta = init_from_policy(self.trainer.agent, init_weights, list(init_reset))
+            reset = f"; fresh {', '.join(init_reset)}" if init_reset else ""
+            self.state.init_from = f"{init_weights} ({json.dumps(meta)}{reset})"
+            log.info("starting from the weights of %s", self.state.init_from)
+        elif init_weights:
+            log.info("resuming %s: --init-weights %s is not applied again", self.logdir, init_weights)
         if not self.state.history:
             self.state.history.append(StageRecord(0, cur.stages[0].name, cur.stages[0].env, 0))
 
@@ -155,6 +173,7 @@ class CurriculumRunner:
         self.trainer.extra["curriculum"] = to_dict(self.state)
         summary = {"stages": [to_dict(h) for h in self.state.history], "done": self.state.done}
         summary["branched_from"] = self.state.branched_from
+        summary["init_from"] = self.state.init_from
         _write_json(self.logdir / STATE, summary)
         st = self.cur.stages[min(self.state.stage_index, len(self.cur.stages) - 1)]
         progress = {

@@ -1,11 +1,11 @@
 # The Active Vision agent's curriculum (paper 3.5), run by
 #   avsn-train curriculum --config configs/curriculum_active_vision.yaml --logdir ../data/runs/av
 # One policy throughout: the joint 180-action coupling (5 speeds x 12 headings x 3 pans) never
-# changes; weights, optimizer and replay carry from stage to stage. Stages: Inspection with point
-# goals and few obstacles; then the full obstacle set; then one, two, three pedestrians; then
-# Island; then Construction. A stage ends on its criterion or at its step cap (docs/agent.md,
-# "The curriculum"). The caps add up to 700k env steps: about 14 h at the ~14 env steps/s this
-# 2-core machine trains at with heat="attention" (the issue's budget: 16 h).
+# changes; weights, optimizer and replay carry from stage to stage. Stages: Inspection with near
+# point goals and few obstacles; point goals anywhere; then the full obstacle set; then one, two,
+# three pedestrians; then Island; then Construction. A stage ends on its criterion or at its step
+# cap (docs/agent.md, "The curriculum"). The caps add up to 760k env steps; the issue's budget is
+# 16 h of this 2-core machine (~22 env steps/s without the attention model, ~13 with it).
 train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs:
@@ -15,10 +15,21 @@ env_kwargs:
   heat: attention       # the shipped attention model on the center window at 5 Hz
   mode: train           # 6000-step episodes, 207 s goal timeouts with respawn
 stages:
-  # Before any pedestrian appears the attention heat has nobody to predict: the first two stages
+  # Before any pedestrian appears the attention heat has nobody to predict: the first three stages
   # run without the model (heat all zero), which makes them 5x faster and identical for every
-  # ablation (they branch from the end of stage 2). Without the model the environment workers
+  # ablation (they branch from the end of stage 3). Without the model the environment workers
   # leave the second core idle, so the learner takes both (1.65x faster updates: docs/agent.md).
+  # Near goals first (2-5 m from the rover): a goal is then tens of steps of straight driving away,
+  # so the +100 of reaching it is seen early and often. With goals anywhere in the 20 x 20 m area
+  # (10 m on average) a policy that has not yet learned to steer meets one every few hundred
+  # attempts: attempt 3 reached 3 goals in 39 attempts of stage 1 in 120k steps and learned to stop
+  # turning (the spin penalty, 18 per radian turned) instead of to steer (docs/agent.md).
+  - name: near_goals
+    env: avsn/Inspection-v0
+    env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none, goal_max_distance_m: 5.0}
+    advance: {success: {attempts: 30, at_least: 0.6}}
+    max_steps: 60000
+    learner_threads: 2
   - name: goals
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none}
@@ -31,7 +42,7 @@ stages:
     advance: {success: {attempts: 30, at_least: 0.6}}
     max_steps: 80000
     learner_threads: 2
-    branch: true        # YOLO+Depth and No Social Nav start from here (branches/1_obstacles)
+    branch: true        # YOLO+Depth and No Social Nav start from here (branches/2_obstacles)
   - name: ped1
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 1}

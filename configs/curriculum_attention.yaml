@@ -7,10 +7,21 @@ train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs: {camera: fast, detector: sim, depth: sim, heat: attention, mode: train, fixed_gaze: true}
 stages:
-  # Before any pedestrian appears the attention heat has nobody to predict: the first two stages
+  # Before any pedestrian appears the attention heat has nobody to predict: the first three stages
   # run without the model (heat all zero), which makes them 5x faster and identical for every
-  # ablation (they branch from the end of stage 2). Without the model the environment workers
+  # ablation (they branch from the end of stage 3). Without the model the environment workers
   # leave the second core idle, so the learner takes both.
+  # Near goals first (2-5 m from the rover): a goal is then tens of steps of straight driving away,
+  # so the +100 of reaching it is seen early and often. With goals anywhere in the 20 x 20 m area
+  # (10 m on average) a policy that has not yet learned to steer meets one every few hundred
+  # attempts: attempt 3 reached 3 goals in 39 attempts of stage 1 in 120k steps and learned to stop
+  # turning (the spin penalty, 18 per radian turned) instead of to steer (docs/agent.md).
+  - name: near_goals
+    env: avsn/Inspection-v0
+    env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none, goal_max_distance_m: 5.0}
+    advance: {success: {attempts: 30, at_least: 0.6}}
+    max_steps: 60000
+    learner_threads: 2
   - name: goals
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none}

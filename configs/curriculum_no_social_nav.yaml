@@ -1,9 +1,9 @@
 # The No Social Nav ablation (paper 4, Table 1): the full observation (attention heat), no proxemic
-# term in the reward (social_reward: false zeroes eq. 6). With no pedestrian in stages 1-2 the
+# term in the reward (social_reward: false zeroes eq. 6). With no pedestrian in stages 1-3 the
 # proxemic term is zero anyway, so it continues from the Active Vision run's state at the end of
-# stage 2:
+# stage 3 (obstacles):
 #   avsn-train curriculum --config configs/curriculum_no_social_nav.yaml \
-#       --start-from ../data/runs/av/branches/1_obstacles --logdir ../data/runs/no_social_nav
+#       --start-from ../data/runs/av/branches/2_obstacles --logdir ../data/runs/no_social_nav
 train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs: {camera: fast, detector: sim, depth: sim, heat: attention, mode: train, social_reward: false}

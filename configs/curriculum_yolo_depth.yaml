@@ -1,9 +1,9 @@
 # The YOLO+Depth ablation (paper 4, Table 1): detector and depth, no attention heat (the heat vector
 # and the heat in channel 1 are zero throughout). Before pedestrians appear this is the Active
-# Vision run itself (its stages 1-2 already train with heat off), so it continues from that run's
-# state at the end of stage 2:
+# Vision run itself (its stages 1-3 already train with heat off), so it continues from that run's
+# state at the end of stage 3 (obstacles):
 #   avsn-train curriculum --config configs/curriculum_yolo_depth.yaml \
-#       --start-from ../data/runs/av/branches/1_obstacles --logdir ../data/runs/yolo_depth
+#       --start-from ../data/runs/av/branches/2_obstacles --logdir ../data/runs/yolo_depth
 # Without --start-from it trains these stages from scratch (not the paper's experiment).
 # With no attention model an environment step costs 4-6 ms of CPU (Inspection with 0 and 3
 # pedestrians, Island, Construction; measured 2026-12-15), so the

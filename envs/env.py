@@ -70,14 +70,22 @@ def observation_space() -> spaces.Dict:
     )
 
 
-def _world(world: str | WorldConfig, density_scale: float | None, num_pedestrians: int | None) -> WorldConfig:
+def _world(
+    world: str | WorldConfig,
+    density_scale: float | None,
+    num_pedestrians: int | None,
+    goal_max_distance_m: float | None = None,
+) -> WorldConfig:
     cfg = world if isinstance(world, WorldConfig) else load_world(world)
-    if density_scale is None and num_pedestrians is None:
+    if density_scale is None and num_pedestrians is None and goal_max_distance_m is None:
         return cfg
     cur = cfg.curriculum
     cur = CurriculumConfig(
         density_scale=cur.density_scale if density_scale is None else float(density_scale),
         pedestrians=cur.pedestrians if num_pedestrians is None else int(num_pedestrians),
+        goal_max_distance_m=(
+            cur.goal_max_distance_m if goal_max_distance_m is None else float(goal_max_distance_m)
+        ),
     )
     return dataclasses.replace(cfg, curriculum=cur)
 
@@ -109,6 +117,7 @@ class AVSNEnv(gym.Env):
         fixed_gaze: bool = False,
         density_scale: float | None = None,
         num_pedestrians: int | None = None,
+        goal_max_distance_m: float | None = None,
         mode: str = "train",
         world_seed: int | None = None,
         sim_config: SimConfig | str | None = None,
@@ -143,7 +152,7 @@ class AVSNEnv(gym.Env):
         self.bank = LutBank(cache_dir=lut_cache_dir) if camera == "fisheye" else None
         fisheye = camera == "fisheye"
         self.sim = Simulator(
-            _world(world, density_scale, num_pedestrians),
+            _world(world, density_scale, num_pedestrians, goal_max_distance_m),
             _sim_config(sim_config, mode, social_reward),
             world_seed=world_seed,
             windows=() if fisheye else (cm.CENTER_WINDOW,),

@@ -98,10 +98,17 @@ class CurriculumConfig:
 
     density_scale: float = 1.0  # multiplies every obstacle group's count
     pedestrians: int | None = None  # active pedestrians, 0..world count; None = all
+    # goals at most this far from where the rover stands (near goals first); None = anywhere in the
+    # goal area. Checked against the episode's goal_min_distance_m where both are known (Simulator).
+    goal_max_distance_m: float | None = None
 
     def __post_init__(self):
         _check(self.density_scale >= 0, f"curriculum.density_scale must be >= 0, got {self.density_scale}")
         _check(self.pedestrians is None or self.pedestrians >= 0, "curriculum.pedestrians must be >= 0")
+        _check(
+            self.goal_max_distance_m is None or self.goal_max_distance_m > 0,
+            f"curriculum.goal_max_distance_m must be > 0 m or null, got {self.goal_max_distance_m}",
+        )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -67,6 +67,12 @@ class Simulator:
     ):
         self.world_cfg = check_world(world) if isinstance(world, WorldConfig) else load_world(world)
         self.cfg = config or SimConfig()
+        near = self.world_cfg.curriculum.goal_max_distance_m
+        if near is not None and near <= self.cfg.episode.goal_min_distance_m:
+            raise ValueError(
+                f"world {self.world_cfg.name!r}: curriculum.goal_max_distance_m ({near} m) must exceed "
+                f"episode.goal_min_distance_m ({self.cfg.episode.goal_min_distance_m} m)"
+            )
         self.world_seed = world_seed
         self.default_windows = tuple(windows)
         self.default_fisheye = fisheye
@@ -157,16 +163,19 @@ class Simulator:
     def _new_goal(self) -> None:
         s = self.rover.state
         cfg = self.cfg.episode
+        near = self.world_cfg.curriculum.goal_max_distance_m
         for _ in range(GOAL_TRIES):
             goal = sample_free(self.layout, self.rng)[0]
-            far = math.hypot(goal[0] - s.x, goal[1] - s.y) >= cfg.goal_min_distance_m
+            dist_m = math.hypot(goal[0] - s.x, goal[1] - s.y)
+            in_range = dist_m >= cfg.goal_min_distance_m and (near is None or dist_m <= near)
             d, _ = g2.point_distances(goal[None], self.layout.circles, self.layout.rects)
-            if far and (d.size == 0 or d.min() >= cfg.goal_clearance_m):
+            if in_range and (d.size == 0 or d.min() >= cfg.goal_clearance_m):
                 break
         else:
+            within = "" if near is None else f" and <= {near} m"
             raise NoFreePose(
                 self._where(),
-                f"a goal >= {cfg.goal_min_distance_m} m from the rover with {cfg.goal_clearance_m} m "
+                f"a goal >= {cfg.goal_min_distance_m} m{within} from the rover with {cfg.goal_clearance_m} m "
                 f"clearance ({GOAL_TRIES} tries)",
             )
         self.goal_xy = goal

@@ -31,6 +31,7 @@ REPO_CONFIG = os.path.join(os.path.dirname(__file__), "..", "configs", "curricul
 def test_the_shipped_curriculum_follows_the_paper_order():
     cur = load_curriculum(REPO_CONFIG)
     assert [s.name for s in cur.stages] == [
+        "near_goals",
         "goals",
         "obstacles",
         "ped1",
@@ -39,8 +40,10 @@ def test_the_shipped_curriculum_follows_the_paper_order():
         "island",
         "construction",
     ]
-    assert [cur.stage_kwargs(s).get("num_pedestrians") for s in cur.stages[:5]] == [0, 0, 1, 2, 3]
-    assert cur.stages[5].env == "avsn/Island-v0" and cur.stages[6].env == "avsn/Construction-v0"
+    assert [cur.stage_kwargs(s).get("num_pedestrians") for s in cur.stages[:6]] == [0, 0, 0, 1, 2, 3]
+    assert [cur.stage_kwargs(s).get("goal_max_distance_m") for s in cur.stages[:2]] == [5.0, None]
+    assert cur.stages[6].env == "avsn/Island-v0" and cur.stages[7].env == "avsn/Construction-v0"
+    assert [s.name for s in cur.stages if s.branch] == ["obstacles"]  # branches/2_obstacles
     assert all(s.advance.success or s.advance.plateau for s in cur.stages)
 
 
@@ -260,3 +263,66 @@ def test_the_commands_threads_refuses_a_bad_count_before_creating_the_run(tmp_pa
     assert rc == 2
     assert "learner_threads: expected a positive thread count, got 0" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+def test_a_new_run_starts_from_a_policy_files_weights_with_the_named_networks_fresh(tmp_path):
+    cur = load_curriculum(tiny_curriculum(tmp_path))
+    seed_everything(0)
+    CurriculumRunner(cur, tmp_path / "main", progress=False).run()
+    source = tmp_path / "main" / "policies" / "0_short.pt"
+    saved = torch.load(source, weights_only=True)["model"]
+    seed_everything(1)
+    runner = CurriculumRunner(
+        cur, tmp_path / "new", progress=False, init_weights=str(source), init_reset=("actor",)
+    )
+    mine = runner.trainer.agent.state_dict()
+    assert runner.trainer.env_steps == 0 and len(runner.trainer.replay) == 0  # a new run
+    assert all(torch.equal(mine[k], v) for k, v in saved.items() if not k.startswith("actor."))
+    actor = [k for k in saved if k.startswith("actor.") and k.endswith("weight")]
+    assert actor and all(not torch.equal(mine[k], saved[k]) for k in actor)  # fresh, not the file's
+    assert runner.run()["done"]
+    state = json.loads((tmp_path / "new" / "curriculum.json").read_text())
+    assert state["init_from"].startswith(str(source)) and "fresh actor" in state["init_from"]
+    assert '"env_steps": 40' in state["init_from"]  # the file's meta: where its weights came from
+    again = CurriculumRunner(cur, tmp_path / "new", progress=False, init_weights=str(source))
+    assert again.trainer.env_steps == 100  # a resume: the weights are not applied again
+    trained = torch.load(tmp_path / "new" / "policy.pt", weights_only=True)["model"]
+    assert all(torch.equal(v, trained[k]) for k, v in again.trainer.agent.state_dict().items())
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--init-reset", "actor"], "--init-reset: give --init-weights too"),
+        (["--init-weights", "NOFILE"], "no such weights file"),
+        (["--init-weights", "POLICY", "--init-reset", "actor,wings"], "holds no network 'wings'"),
+    ],
+)
+def test_the_commands_init_weights_refuses_bad_input_before_creating_the_run(tmp_path, capsys, args, message):
+    from avsn.agent.curriculum_cli import main
+    from avsn.agent.dreamer import Dreamer
+    from avsn.agent.dreamer_config import make_config
+    from avsn.agent.spaces import ObsKey
+    from avsn.agent.weights import export_policy
+
+    policy = tmp_path / "policy.pt"
+    export_policy(Dreamer({"x": ObsKey("vector", (4,))}, 2, make_config("tiny")), policy)
+    args = [str(policy) if a == "POLICY" else str(tmp_path / "none.pt") if a == "NOFILE" else a for a in args]
+    rc = main(["--config", tiny_curriculum(tmp_path), "--logdir", str(tmp_path / "run"), *args])
+    assert rc == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_policy_file_of_other_networks_is_refused_by_name(tmp_path):
+    from avsn.agent.dreamer import Dreamer
+    from avsn.agent.dreamer_config import make_config
+    from avsn.agent.spaces import ObsKey
+    from avsn.agent.weights import export_policy, init_from_policy
+
+    spec = {"x": ObsKey("vector", (4,))}
+    export_policy(Dreamer(spec, 2, make_config("tiny")), tmp_path / "two.pt")
+    with pytest.raises(ValueError, match=r"built for observation .* and 2 actions; this run has .* and 3"):
+        init_from_policy(Dreamer(spec, 3, make_config("tiny")), tmp_path / "two.pt")
+    wider = make_config("tiny", ["rssm.deter=64"])
+    with pytest.raises(ValueError, match="its networks differ from this run's"):
+        init_from_policy(Dreamer(spec, 2, wider), tmp_path / "two.pt")

@@ -145,3 +145,43 @@ def test_world_seed_fixes_layout_across_episodes():
         assert sim.layout is layout
     cfg = dataclasses.replace(flat_world(0))
     assert cfg.active_pedestrians == 0
+
+
+def test_near_goals_lie_within_the_curriculums_distance_of_the_rover():
+    world = flat_world(pedestrians=0)
+    near = dataclasses.replace(
+        world, curriculum=dataclasses.replace(world.curriculum, goal_max_distance_m=3.0)
+    )
+    dists = []
+    with Simulator(near, windows=()) as sim:
+        for seed in range(5):
+            r = sim.reset(seed)
+            dists.append(np.linalg.norm(r.truth.goal_xy - r.truth.robot_pose[:2]))
+            x, y = r.truth.robot_pose[:2]
+            sim.place_robot(x, y, 0.0)
+            sim.set_goal([x + 0.4, y])  # reached within a few steps: the next goal is drawn from there
+            for _ in range(10):
+                r = sim.step(0.35, 0.0)
+                if r.goal_reached:
+                    break
+            assert r.goal_reached
+            dists.append(np.linalg.norm(r.truth.goal_xy - r.truth.robot_pose[:2]))
+    assert all(2.0 <= d <= 3.0 for d in dists), dists
+    with Simulator(world, windows=()) as sim:  # without the knob goals reach across the 14 m area
+        far = [
+            np.linalg.norm(sim.reset(s).truth.goal_xy - sim.observe().truth.robot_pose[:2]) for s in range(8)
+        ]
+    assert max(far) > 3.0
+
+
+def test_a_goal_range_that_is_empty_is_refused_by_name():
+    world = flat_world(pedestrians=0)
+    bad = dataclasses.replace(
+        world, curriculum=dataclasses.replace(world.curriculum, goal_max_distance_m=1.5)
+    )
+    with pytest.raises(
+        ValueError, match=r"goal_max_distance_m \(1.5 m\) must exceed episode.goal_min_distance_m"
+    ):
+        Simulator(bad, windows=())
+    with pytest.raises(ValueError, match=r"curriculum\.goal_max_distance_m must be > 0 m"):
+        dataclasses.replace(world.curriculum, goal_max_distance_m=-1.0)
