@@ -13,6 +13,7 @@ stage (same weights, optimizer and replay); only the environments change. A curr
         advance: {success: {attempts: 40, at_least: 0.6}}   # or {plateau: {...}}
         max_steps: 150000
         learner_threads: 2             # optional: the learner's torch threads in this stage
+        guide: {policy: goal_seek_scan, envs: 1}   # optional: a scripted guide drives env 0 (.guide)
 
 A stage ends when its criterion holds or after ``max_steps`` env steps; both are written to the
 run's ``curriculum.json`` with the step and the reason. A stage marked ``branch: true`` keeps the
@@ -41,6 +42,9 @@ import gymnasium as gym
 import yaml
 
 from avsn.config import ConfigError, from_dict
+
+from .guide import GuideConfig, GuideError, check_guide
+from .train_config import TrainConfig
 
 
 class CurriculumError(ValueError):
@@ -79,6 +83,9 @@ class Stage:
     # the learner's torch threads in this stage (default: the train preset's ``threads``): a stage
     # whose environments leave a core idle (no attention model) lends it to the learner
     learner_threads: int | None = None
+    # a scripted policy that drives environments 0 .. envs-1 of this stage (demonstrations in the
+    # replay; kept out of the criterion and the learning curve: agent/guide.py)
+    guide: GuideConfig | None = None
 
 
 @dataclass(frozen=True)
@@ -148,6 +155,12 @@ def check_curriculum(cur: Curriculum, source: str) -> None:
             raise CurriculumError(f"{where}: advance: give a criterion (success or plateau)")
         if st.max_steps <= 0:
             raise CurriculumError(f"{where}: max_steps: expected a positive step cap, got {st.max_steps}")
+        if st.guide is not None:
+            envs = {**train_presets()[cur.train_preset], **cur.train}.get("envs", TrainConfig().envs)
+            try:
+                check_guide(st.guide, envs)
+            except GuideError as e:
+                raise CurriculumError(f"{where}: {e}") from None
         if st.learner_threads is not None and st.learner_threads < 1:
             raise CurriculumError(
                 f"{where}: learner_threads: expected a positive thread count, got {st.learner_threads}"

@@ -207,6 +207,7 @@ class CurriculumRunner:
                 # The runner is made only by an entry point, and the cores the learner may use
                 # change with the stage's environments, so the thread count is set here.
                 torch.set_num_threads(self.learner_threads(st))
+                tr.set_guide(st.guide)
                 self._reason = None
                 self._save_state()
                 tr.run(until_steps=state.stage_start_steps + st.max_steps, stop=stop, done=self._stage_done)

@@ -39,6 +39,7 @@ from .collect import SplitStep, env_slice, make_vector_env
 from .dreamer import Dreamer
 from .dreamer_config import DreamerConfig, make_config, resumable_changes
 from .episode_stats import EpisodeStats
+from .guide import Guide, GuideConfig
 from .progress import RateMeter, StopRequest, progress_text
 from .replay import Replay
 from .run_log import RunLog
@@ -63,6 +64,10 @@ def to_torch(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, to
     return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in batch.items()}
 
 
+def _lidar(info_i: dict) -> np.ndarray | None:
+    return info_i.get("sensors", {}).get("lidar_m")  # an AVSN environment's scan; None elsewhere
+
+
 class Trainer:
     """One training run in ``tcfg.logdir``. Global RNG seeding and the learner's thread count are the
     entry point's job (:func:`avsn.checkpoint.seed_everything`, ``torch.set_num_threads``)."""
@@ -82,11 +87,14 @@ class Trainer:
         self.batch_steps = self.cfg.batch_size * self.cfg.batch_length
         self.should_train = Ratio(tcfg.train_ratio / self.batch_steps)
         self.env_steps = self.grad_steps = self.episodes = 0
+        self.agent_steps = 0  # env steps of the environments the agent drives (not a guide's)
         self.wall_s = 0.0  # accumulated over resumed sessions
+        self.guide: Guide | None = None
+        self.guide_outcomes = [0, 0]  # a guide's goals reached, goal attempts (kept apart: .guide)
         self.reset_loop()
-        self.outcomes: list[int] = []  # goal attempts in order: 1 reached, 0 timed out (info["events"])
-        self.reward_total = 0.0  # summed over every live step of every environment
-        self.log_mark = (0, 0.0)  # (env_steps, reward_total) at the last metric line
+        self.outcomes: list[int] = []  # the agent's goal attempts in order: 1 reached, 0 timed out
+        self.reward_total = 0.0  # summed over every live step of the agent's environments
+        self.log_mark = (0, 0.0)  # (agent_steps, reward_total) at the last metric line
         self.tags: dict = {}  # added to every log line (the curriculum's stage)
         self.extra: dict = {}  # a caller's plain-data state, saved and restored with the checkpoint
         self.log = RunLog(self.logdir, tcfg.tensorboard)
@@ -105,10 +113,11 @@ class Trainer:
 
     def reset_loop(self, seed: int | None = None) -> None:
         """Start new episodes in every environment (the loop state of a fresh run)."""
-        obs, _ = self.envs.reset(seed=self.tcfg.seed if seed is None else seed)
+        obs, info = self.envs.reset(seed=self.tcfg.seed if seed is None else seed)
         e = self.tcfg.envs
         self.stepper = SplitStep(self.envs)
         self.obs = as_dict_obs(obs)
+        self.lidar_m = [_lidar(env_slice(info, i)) for i in range(e)]  # what a guide steers on
         self.reward = np.zeros(e, np.float32)
         self.is_first = np.ones(e, bool)
         self.is_last = np.zeros(e, bool)
@@ -127,6 +136,11 @@ class Trainer:
                 to_torch(self.obs, self.device), first, self.pstate, generator=self.act_gen
             )
             action = act_t.cpu().numpy()
+        if self.guide is not None:
+            action = self.guide.steer(action, self.obs, self.lidar_m, self.is_first)
+            if self.tcfg.policy != "random":  # the agent's filter goes on from the action taken
+                deter, stoch, _ = self.pstate
+                self.pstate = (deter, stoch, self.agent.onehot(torch.from_numpy(action).to(self.device)))
         step = dict(self.obs)
         step.update(action=action, reward=self.reward, is_first=self.is_first, is_last=self.is_last)
         step["is_terminal"] = self.is_terminal
@@ -141,10 +155,16 @@ class Trainer:
         self.is_terminal = np.asarray(term, bool)
         self.is_last = self.is_terminal | np.asarray(trunc, bool)
         for i in range(self.tcfg.envs):
+            info_i = env_slice(info, i)
+            self.lidar_m[i] = _lidar(info_i)
             if self.is_first[i]:
                 self.stats[i] = EpisodeStats()
                 continue
-            info_i = env_slice(info, i)
+            if self.guide is not None and self.guide.guided(i):
+                events = info_i.get("events", {})
+                self.guide_outcomes[0] += bool(events.get("goal_reached"))
+                self.guide_outcomes[1] += bool(events.get("goal_reached") or events.get("timed_out"))
+                continue
             self.stats[i].add(float(self.reward[i]), info_i, {k: v[i] for k, v in self.obs.items()})
             self.reward_total += float(self.reward[i])
             events = info_i.get("events", {})
@@ -173,6 +193,7 @@ class Trainer:
         """Act, send the actions, run the due updates while the environments step, receive."""
         self.stepper.send(self.act())
         self.env_steps += self.tcfg.envs
+        self.agent_steps += self.tcfg.envs - (self.guide.cfg.envs if self.guide is not None else 0)
         for _ in range(self.train_due()):
             self.log.train.append(self.train_once())
         self.receive(self.stepper.receive())
@@ -199,6 +220,8 @@ class Trainer:
                 },
                 "counters": {
                     "env_steps": self.env_steps,
+                    "agent_steps": self.agent_steps,
+                    "guide_outcomes": list(self.guide_outcomes),
                     "grad_steps": self.grad_steps,
                     "episodes": self.episodes,
                     "wall_s": self.wall_s,
@@ -243,11 +266,13 @@ class Trainer:
         self.replay.load(path.parent / ckpt["replay_path"])
         c = ckpt["counters"]
         self.env_steps, self.grad_steps, self.episodes = c["env_steps"], c["grad_steps"], c["episodes"]
+        self.agent_steps = c.get("agent_steps", self.env_steps)  # (checkpoints before guides)
+        self.guide_outcomes = list(c.get("guide_outcomes", (0, 0)))
         self.wall_s = c["wall_s"]
         self.should_train.prev = c["ratio_prev"]
         self.outcomes, self.reward_total = list(c["outcomes"]), float(c["reward_total"])
         # (checkpoints before the mark existed: count the first interval from the resume)
-        steps, total = c.get("log_mark", (self.env_steps, self.reward_total))
+        steps, total = c.get("log_mark", (self.agent_steps, self.reward_total))
         self.log_mark = (int(steps), float(total))
         self.extra = ckpt["extra"]
         if ckpt["envs"] is not None:
@@ -271,9 +296,12 @@ class Trainer:
         head = {"env_steps": self.env_steps, "grad_steps": self.grad_steps, "wall_s": round(self.wall_s, 2)}
         # goal attempts so far (AVSN worlds; 0 elsewhere): visible long before a 6000-step episode ends
         goals = {"goal_attempts": len(self.outcomes), "goals_reached": int(sum(self.outcomes))}
-        # the learning curve between episode ends (an AVSN training episode is 6000 steps long)
-        steps, total = self.env_steps - self.log_mark[0], self.reward_total - self.log_mark[1]
-        self.log_mark = (self.env_steps, self.reward_total)
+        if self.guide is not None or any(self.guide_outcomes):
+            goals.update(guide_goals=self.guide_outcomes[0], guide_attempts=self.guide_outcomes[1])
+        # the learning curve between episode ends (an AVSN training episode is 6000 steps long),
+        # over the agent's own environments
+        steps, total = self.agent_steps - self.log_mark[0], self.reward_total - self.log_mark[1]
+        self.log_mark = (self.agent_steps, self.reward_total)
         rate = {"reward_per_step": total / steps} if steps > 0 else {}
         return self.log.write({**head, "episodes": self.episodes, **goals, **rate}, self.tags, fps, gps)
 
@@ -288,6 +316,10 @@ class Trainer:
             self.grad_steps,
         )
         return True
+
+    def set_guide(self, cfg: GuideConfig | None) -> None:
+        """Let a scripted guide drive environments 0 .. cfg.envs-1 from the next step on (None: none)."""
+        self.guide = None if cfg is None else Guide(cfg, self.tcfg.envs)
 
     def switch_envs(self, env_id: str, kwargs: dict) -> None:
         """Continue with other environments (a curriculum stage): same agent, optimizer and replay;

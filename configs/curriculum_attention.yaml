@@ -15,13 +15,17 @@ stages:
   # so the +100 of reaching it is seen early and often. With goals anywhere in the 20 x 20 m area
   # (10 m on average) a policy that has not yet learned to steer meets one every few hundred
   # attempts: attempt 3 reached 3 goals in 39 attempts of stage 1 in 120k steps and learned to stop
-  # turning (the spin penalty, 18 per radian turned) instead of to steer (docs/agent.md).
+  # turning (the spin penalty, 18 per radian turned) instead of to steer (docs/agent.md). Even at
+  # 2-5 m the random policy reaches none in 3000 steps, so a scripted guide (goal_seek_scan) drives
+  # one of the four environments in this stage: its goals teach the world model what a goal pays;
+  # they count neither toward the criterion nor in the learning curve (agent/guide.py).
   - name: near_goals
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none, goal_max_distance_m: 5.0}
     advance: {success: {attempts: 30, at_least: 0.6}}
     max_steps: 60000
     learner_threads: 2
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: goals
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none}

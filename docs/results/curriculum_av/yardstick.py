@@ -4,9 +4,10 @@ learning curve of that stage is read against (README.md here).
     python docs/results/curriculum_av/yardstick.py goal_seek_scan --steps 3000 --seed 1
     python docs/results/curriculum_av/yardstick.py random --steps 3000 --seed 1
     python docs/results/curriculum_av/yardstick.py dreamer --checkpoint ../data/runs/av3/policy.pt
+    python docs/results/curriculum_av/yardstick.py goal_seek_scan --goal-max-distance-m 5  # near_goals
 
-Runs the policy in the first stage's environment (Inspection, 30 % of its obstacles, no pedestrians,
-heat off, 207 s goal timeouts) and prints one JSON line: the reward per step, each reward term per
+Runs the policy in the environment of the stage ``goals`` (Inspection, 30 % of its obstacles, no
+pedestrians, heat off, 207 s goal timeouts; with ``--goal-max-distance-m 5`` the stage ``near_goals``) and prints one JSON line: the reward per step, each reward term per
 step, goals reached and timeouts. ``goal_seek_scan`` (agent/scripted.py) steers on the LiDAR, which
 the agent does not see; it is a yardstick, not a bound.
 """
@@ -27,8 +28,10 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--checkpoint", help="the dreamer policy's weights (a run's policy.pt)")
+    p.add_argument("--goal-max-distance-m", type=float, help="goals at most this far (near_goals: 5)")
     args = p.parse_args()
-    source = EnvSource("inspection", **STAGE_1, env_kwargs=ENV)
+    env = {**ENV, "goal_max_distance_m": args.goal_max_distance_m}
+    source = EnvSource("inspection", **STAGE_1, env_kwargs=env)
     kwargs = {"seed": args.seed} if args.policy == "random" else {}
     if args.checkpoint:
         kwargs["checkpoint"] = args.checkpoint
@@ -48,6 +51,8 @@ def main() -> None:
     source.close()
     per_step = {name: round(v / args.steps, 4) for name, v in terms.items()}
     head = {"policy": args.policy, "steps": args.steps, "seed": args.seed}
+    if args.goal_max_distance_m:
+        head["goal_max_distance_m"] = args.goal_max_distance_m
     if args.checkpoint:
         head["checkpoint"] = args.checkpoint
     head.update(goals=goals, timeouts=timeouts)
