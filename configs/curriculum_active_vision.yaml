@@ -4,7 +4,7 @@
 # changes; weights, optimizer and replay carry from stage to stage. Stages: Inspection with near
 # point goals and few obstacles; point goals anywhere; then the full obstacle set; then one, two,
 # three pedestrians; then Island; then Construction. A stage ends on its criterion or at its step
-# cap (docs/agent.md, "The curriculum"). The caps add up to 760k env steps; the issue's budget is
+# cap (docs/agent.md, "The curriculum"). The caps add up to 820k env steps; the issue's budget is
 # 16 h of this 2-core machine (~22 env steps/s without the attention model, ~13 with it).
 train_preset: avsn
 env_modules: [avsn.envs]
@@ -31,7 +31,7 @@ stages:
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none, goal_max_distance_m: 5.0}
     advance: {success: {attempts: 30, at_least: 0.6}}
-    max_steps: 60000
+    max_steps: 120000
     learner_threads: 2
     guide: {policy: goal_seek_scan, envs: 1}
   - name: goals

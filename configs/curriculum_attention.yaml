@@ -23,7 +23,7 @@ stages:
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none, goal_max_distance_m: 5.0}
     advance: {success: {attempts: 30, at_least: 0.6}}
-    max_steps: 60000
+    max_steps: 120000
     learner_threads: 2
     guide: {policy: goal_seek_scan, envs: 1}
   - name: goals
