@@ -187,7 +187,9 @@ def posterior_reads(agent: Dreamer, batch: dict[str, np.ndarray], flat, deter, s
     }
 
 
-def probe(run_dir: Path) -> dict:
+def load_run_agent(run_dir: Path) -> tuple[Dreamer, dict]:
+    """The agent of a run's own resume checkpoint (it unpickles: only a run folder this machine
+    wrote), in eval mode, and the checkpoint."""
     ckpt = load_resume(run_dir / CHECKPOINT, TRAIN_FORMAT, (TRAIN_VERSION,))
     tcfg = ckpt["train_config"]
     for module in tcfg.get("env_modules", []):
@@ -200,6 +202,12 @@ def probe(run_dir: Path) -> dict:
     agent = Dreamer(spec, num_actions, from_dict(DreamerConfig, ckpt["dreamer_config"]))
     agent.load_state_dict(ckpt["model"])
     agent.eval()
+    return agent, ckpt
+
+
+def probe(run_dir: Path) -> dict:
+    agent, ckpt = load_run_agent(run_dir)
+    num_actions = agent.num_actions
     deter, stoch, _ = ckpt["loop"]["pstate"]
     pred = predicted_spread(agent, deter, stoch)
     groups = action_groups(num_actions)

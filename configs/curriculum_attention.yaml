@@ -19,6 +19,8 @@ stages:
   # 2-5 m the random policy reaches none in 3000 steps, so a scripted guide (goal_seek_scan) drives
   # one of the four environments in this stage: its goals teach the world model what a goal pays;
   # they count neither toward the criterion nor in the learning curve (agent/guide.py).
+  # Attempt 4 ran this stage for 76k env steps and did not learn to reach goals: the critic came to
+  # value the agent's states like the guide's (docs/agent.md, "What attempt 4 did").
   - name: near_goals
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 0.3, num_pedestrians: 0, heat: none, goal_max_distance_m: 5.0}

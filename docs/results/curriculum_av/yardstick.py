@@ -7,13 +7,17 @@ learning curve of that stage is read against (README.md here).
     python docs/results/curriculum_av/yardstick.py goal_seek_scan --goal-max-distance-m 5  # near_goals
 
 Runs the policy in the environment of the stage ``goals`` (Inspection, 30 % of its obstacles, no
-pedestrians, heat off, 207 s goal timeouts; with ``--goal-max-distance-m 5`` the stage ``near_goals``) and prints one JSON line: the reward per step, each reward term per
-step, goals reached and timeouts. ``goal_seek_scan`` (agent/scripted.py) steers on the LiDAR, which
-the agent does not see; it is a yardstick, not a bound.
+pedestrians, heat off, 207 s goal timeouts; with ``--goal-max-distance-m 5`` the stage
+``near_goals``) and prints one JSON line: the reward per step, each reward term per step, goals
+reached and timeouts, and ``turns_toward``: of the steps that turn while the goal is more than
+15 deg off the nose, the share that turn toward it (0.5 for a policy blind to the goal).
+``goal_seek_scan`` (agent/scripted.py) steers on the LiDAR, which the agent does not see; it is a
+yardstick, not a bound.
 """
 
 import argparse
 import json
+import math
 
 from avsn.agent.policy import load_policy
 from avsn.envs.sources import EnvSource
@@ -40,8 +44,14 @@ def main() -> None:
     policy.reset()
     terms: dict[str, float] = {}
     goals = timeouts = 0
+    toward = turns = 0
     for _ in range(args.steps):
-        inputs, info = source.step(policy.act(inputs))
+        azimuth_rad = float(inputs["target"][1])
+        cmd = policy.act(inputs)
+        if abs(azimuth_rad) > math.radians(15) and cmd.angular_radps != 0.0:
+            turns += 1
+            toward += (cmd.angular_radps > 0) == (azimuth_rad > 0)  # both counter-clockwise: toward
+        inputs, info = source.step(cmd)
         for name, value in info["reward_terms"].items():
             terms[name] = terms.get(name, 0.0) + value
         goals += bool(info["events"].get("goal_reached"))
@@ -55,7 +65,7 @@ def main() -> None:
         head["goal_max_distance_m"] = args.goal_max_distance_m
     if args.checkpoint:
         head["checkpoint"] = args.checkpoint
-    head.update(goals=goals, timeouts=timeouts)
+    head.update(goals=goals, timeouts=timeouts, turns_toward=round(toward / turns, 3) if turns else None)
     print(json.dumps({**head, "reward_per_step": per_step["total"], "terms_per_step": per_step}))
 
 
