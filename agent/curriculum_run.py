@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -126,6 +127,7 @@ class CurriculumRunner:
         ``init_reset`` keep their fresh initialization); a resumed run ignores it."""
         self.cur = cur
         self.logdir = Path(logdir)
+        existed = self.logdir.exists()
         tcfg = train_config(cur, str(self.logdir), seed, device, stage_hint(self.logdir, len(cur.stages)))
         tcfg.progress = progress
         self.trainer = Trainer(tcfg)
@@ -151,7 +153,13 @@ class CurriculumRunner:
                 )
         fresh = self.trainer.env_steps == 0 and not self.state.history
         if init_weights and fresh:
-            meta = init_from_policy(self.trainer.agent, init_weights, list(init_reset))
+            try:
+                meta = init_from_policy(self.trainer.agent, init_weights, list(init_reset))
+            except ValueError:  # a file of other networks: leave no half-made run behind
+                self.trainer.close()
+                if not existed:
+                    shutil.rmtree(self.logdir)
+                raise
             reset = f"; fresh {', '.join(init_reset)}" if init_reset else ""
             self.state.init_from = f"{init_weights} ({json.dumps(meta)}{reset})"
             log.info("starting from the weights of %s", self.state.init_from)

@@ -326,3 +326,16 @@ def test_a_policy_file_of_other_networks_is_refused_by_name(tmp_path):
     wider = make_config("tiny", ["rssm.deter=64"])
     with pytest.raises(ValueError, match="its networks differ from this run's"):
         init_from_policy(Dreamer(spec, 2, wider), tmp_path / "two.pt")
+
+
+def test_a_policy_file_of_other_networks_is_refused_and_leaves_no_run_behind(tmp_path, capsys):
+    from avsn.agent.curriculum_cli import main
+
+    config = tiny_curriculum(tmp_path)
+    seed_everything(0)
+    CurriculumRunner(load_curriculum(config), tmp_path / "main", progress=False).run()
+    policy = str(tmp_path / "main" / "policies" / "0_short.pt")
+    args = ["--config", config, "--logdir", str(tmp_path / "new"), "--init-weights", policy]
+    assert main([*args, "--set", "rssm.deter=32"]) == 2  # the tiny preset's deter is 16
+    assert "its networks differ from this run's" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
