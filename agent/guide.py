@@ -59,13 +59,13 @@ def check_guide(cfg: GuideConfig, num_envs: int | None = None) -> None:
 
 
 class Guide:
-    """The guide's policies, one per guided environment, and what they achieved."""
+    """The guide's policies, one per guided environment (the trainer counts what they achieve:
+    its ``guide_outcomes`` are checkpointed and outlive a stage's guide)."""
 
     def __init__(self, cfg: GuideConfig, num_envs: int):
         check_guide(cfg, num_envs)
         self.cfg = cfg
         self.policies: list[Policy] = [load_policy(cfg.policy) for _ in range(cfg.envs)]
-        self.goals = self.attempts = 0
 
     def guided(self, i: int) -> bool:
         return i < self.cfg.envs
@@ -87,8 +87,3 @@ class Guide:
             inputs = {"target": obs["target"][i], "velocities": obs["velocities"][i], "lidar_m": lidar_m[i]}
             out[i] = policy.act(inputs).action_index
         return out
-
-    def count(self, events: dict) -> None:
-        """One guided step's events."""
-        self.goals += bool(events.get("goal_reached"))
-        self.attempts += bool(events.get("goal_reached")) or bool(events.get("timed_out"))
