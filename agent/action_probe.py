@@ -77,12 +77,18 @@ def replay_means(replay_path: Path, groups: dict[str, np.ndarray]) -> dict[str, 
     return {name: [float(nxt[g[act] == k].mean()) for k in np.unique(g)] for name, g in groups.items()}
 
 
+def stored_replay(replay_path: Path) -> tuple[dict[str, np.ndarray], int, int, int]:
+    """A saved replay's arrays [E, filled, ...] by key, and its ``filled``, ``slots`` and ``pos``,
+    without the full-capacity buffer a :class:`~.replay.Replay` would allocate."""
+    with np.load(replay_path) as z:
+        data = {k[len("data/") :]: z[k] for k in z.files if k.startswith("data/")}
+        return data, int(z["filled"]), int(z["slots"]), int(z["pos"])
+
+
 def replay_windows(replay_path: Path, count: int, length: int, rng: np.random.Generator) -> dict:
     """``count`` windows [B, T] of every stored key, in time order (a wrapped ring starts at ``pos``);
     ``T`` is ``length``, or the stored steps per stream when fewer."""
-    with np.load(replay_path) as z:
-        data = {k[len("data/") :]: z[k] for k in z.files if k.startswith("data/")}
-        filled, slots, pos = int(z["filled"]), int(z["slots"]), int(z["pos"])
+    data, filled, slots, pos = stored_replay(replay_path)
     length = min(length, filled)
     oldest = pos if filled == slots else 0
     env = rng.integers(0, next(iter(data.values())).shape[0], count)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avsn.agent.action_probe import load_run_agent, posterior
+from avsn.agent.action_probe import load_run_agent, posterior, stored_replay
 from avsn.agent.trainer import REPLAY
 
 FUTURE = 1500  # steps of realized return after each state
@@ -34,9 +34,7 @@ def main() -> None:
     run = Path(args.run_dir)
     agent, ckpt = load_run_agent(run)
     cfg = agent.cfg
-    with np.load(run / REPLAY) as z:
-        data = {k[len("data/") :]: z[k] for k in z.files if k.startswith("data/")}
-        filled, slots = int(z["filled"]), int(z["slots"])
+    data, filled, slots, _ = stored_replay(run / REPLAY)
     if filled == slots:
         raise SystemExit(f"{run}: the replay ring has wrapped; this script reads an unwrapped one")
     gamma = 1.0 - 1.0 / cfg.horizon
