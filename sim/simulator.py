@@ -167,9 +167,10 @@ class Simulator:
         for _ in range(GOAL_TRIES):
             goal = sample_free(self.layout, self.rng)[0]
             dist_m = math.hypot(goal[0] - s.x, goal[1] - s.y)
-            in_range = dist_m >= cfg.goal_min_distance_m and (near is None or dist_m <= near)
+            if dist_m < cfg.goal_min_distance_m or (near is not None and dist_m > near):
+                continue  # most candidates, with near goals: skip the clearance query
             d, _ = g2.point_distances(goal[None], self.layout.circles, self.layout.rects)
-            if in_range and (d.size == 0 or d.min() >= cfg.goal_clearance_m):
+            if d.size == 0 or d.min() >= cfg.goal_clearance_m:
                 break
         else:
             within = "" if near is None else f" and <= {near} m"
