@@ -14,6 +14,10 @@ Follows the reference 2024 revision ``dreamerv3/agent.py`` (``Agent.loss``, ``im
 - Actor (categorical, 1% unimix): REINFORCE with advantages (R - V) / max(1, P95 - P5) and entropy
   bonus 3e-4, weighted by the imagined continuation probabilities.
 
+Addition, stated: with ``loss_scales.bc`` > 0 the actor also imitates the replayed steps a scripted
+guide drove (``is_guided``; behaviour cloning on the posterior states, no gradient into the world
+model). The reference has no such term; the AVSN curriculum's first stage uses it (docs/agent.md).
+
 Deviation, stated: the reference replays stored latents (``replay_context: 1``) to start each training
 sequence from the state the policy had; here every training sequence starts from the zero state (as
 DreamerV3 2023 and the PyTorch ports do), so ``train_ratio`` counts ``batch_size * batch_length`` replayed
@@ -221,9 +225,23 @@ class Dreamer(nn.Module):
                     cfg.slowreg,
                 )
 
+        guided = batch.get("is_guided")  # every replayed batch has it; a synthetic one may not
+        if cfg.loss_scales.bc and guided is not None:
+            losses["bc"], metrics["bc_acc"] = self._bc_loss(feat.detach(), actions, guided.bool())
+
         total = L.weighted_total(losses, dataclasses.asdict(cfg.loss_scales))
         metrics.update({f"loss/{k}": float(v.detach().mean()) for k, v in losses.items()})
         return total, metrics
+
+    def _bc_loss(self, feat: torch.Tensor, actions: torch.Tensor, guided: torch.Tensor):
+        """The actor's mean negative log-likelihood of the guide's actions on the guided steps of
+        ``feat`` [B, T, F] (zero without any), and how often its mode is the guide's action."""
+        if not bool(guided.any()):
+            return torch.zeros((), device=feat.device), 0.0
+        policy = self.policy_dist(feat[guided])
+        with torch.no_grad():
+            acc = float((policy.mode() == actions[guided]).float().mean())
+        return L.bc_loss(policy, actions[guided]), acc
 
     def _imagine(self, deter: torch.Tensor, stoch: torch.Tensor):
         """Roll the prior ``imag_length`` steps from each start [N] without gradients: features

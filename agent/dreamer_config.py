@@ -109,6 +109,10 @@ class LossScales:
     policy: float = 1.0
     value: float = 1.0
     repval: float = 0.3
+    # Behaviour cloning of a guide's replayed actions (not in the reference; 0 = off): the actor's
+    # negative log-likelihood of the guide's action on the posterior state, averaged over the
+    # batch's guided steps. Only a curriculum stage with a guide stores such steps (agent/guide.py).
+    bc: float = 0.0
 
 
 PRECISIONS = ("float32", "bfloat16")
@@ -189,6 +193,7 @@ SCHEDULE_FIELDS = (
     "opt.warmup",
     "compile",
     "precision",
+    "loss_scales.bc",
 )
 
 

@@ -89,6 +89,12 @@ def repl_loss(
     return (1.0 - last.float()[:, :-1]) * loss[:, :-1]
 
 
+def bc_loss(policy: Categorical, action: torch.Tensor) -> torch.Tensor:
+    """Behaviour cloning: the mean negative log-likelihood of the demonstrated ``action`` [N] under
+    ``policy`` (over [N] states)."""
+    return -policy.log_prob(action).mean()
+
+
 def weighted_total(losses: dict[str, torch.Tensor], scales: dict[str, float]) -> torch.Tensor:
     """sum_k scale_k * mean(loss_k); reconstruction keys ``rec/<key>`` share the scale ``rec``."""
     total = torch.zeros(())

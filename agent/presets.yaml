@@ -58,4 +58,7 @@ avsn:
   # posterior states of each sequence; 1.1 s per update here instead of 2.5 s (docs/agent.md)
   batch_length: 32
   imag_last: 8
+  # imitate a curriculum guide's replayed actions beside learning in imagination (docs/agent.md,
+  # "Attempt 5"); without a guide no step is guided and the term is zero
+  loss_scales: {bc: 1.0}
   compile: true

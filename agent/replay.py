@@ -5,7 +5,9 @@ Each of the E parallel environments writes one step per collection step into its
 separated by ``is_first``). A sample picks a stream and a start uniformly among all windows of
 ``length`` consecutive stored steps. A step holds the observation keys, ``action`` (the action taken
 at that observation), ``reward`` (the reward that came with the observation), ``is_first``, ``is_last``
-and ``is_terminal``, the reference's step format.
+and ``is_terminal``, the reference's step format, plus ``is_guided``: the action was a scripted
+guide's, not the agent's (agent/guide.py). ``add`` takes a step without ``is_guided`` as the
+agent's, and a replay saved before the flag existed loads with every step marked the agent's.
 
 :meth:`Replay.save` / :meth:`Replay.load` write and read one ``.npz`` (written to a temporary file,
 then renamed, so an interrupted save never destroys the previous one).
@@ -20,7 +22,8 @@ import numpy as np
 
 from .spaces import ObsKey
 
-FLAG_KEYS = ("is_first", "is_last", "is_terminal")
+FLAG_KEYS = ("is_first", "is_last", "is_terminal", "is_guided")
+OPTIONAL_KEYS = ("is_guided",)  # False when a step or an older saved replay lacks it
 
 
 class ReplayError(ValueError):
@@ -74,6 +77,7 @@ class Replay:
 
     def add(self, step: dict[str, np.ndarray]) -> None:
         """Store one step of every environment: each value has leading axis ``num_envs``."""
+        step = {**{k: np.zeros(self.num_envs, bool) for k in OPTIONAL_KEYS}, **step}
         missing = [k for k in self.data if k not in step]
         if missing:
             raise ReplayError(f"step is missing keys {missing}; expected {sorted(self.data)}")
@@ -121,10 +125,11 @@ class Replay:
             filled, slots = int(f["filled"]), int(f["slots"])
             if slots != self.slots:
                 raise ReplayError(f"{path}: replay has {slots} slots per stream, expected {self.slots}")
-            for k, arr in self.data.items():
-                want = (self.num_envs, filled, *arr.shape[2:])
+            stored = [k for k in self.data if f"data/{k}" in f.files or k not in OPTIONAL_KEYS]
+            for k in stored:
+                want = (self.num_envs, filled, *self.data[k].shape[2:])
                 if f"data/{k}" not in f.files or f[f"data/{k}"].shape != want:
                     raise ReplayError(f"{path}: replay key {k!r} missing or not of shape {want}")
-            for k in self.data:
-                self.data[k][:, :filled] = f[f"data/{k}"]
+            for k, arr in self.data.items():
+                arr[:, :filled] = f[f"data/{k}"] if k in stored else 0
             self.pos, self.filled = int(f["pos"]), filled

@@ -144,6 +144,7 @@ class Trainer:
         step = dict(self.obs)
         step.update(action=action, reward=self.reward, is_first=self.is_first, is_last=self.is_last)
         step["is_terminal"] = self.is_terminal
+        step["is_guided"] = np.arange(self.tcfg.envs) < (self.guide.cfg.envs if self.guide is not None else 0)
         self.replay.add(step)
         return action
 

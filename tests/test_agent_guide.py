@@ -43,6 +43,8 @@ def test_the_guide_drives_its_environment_and_stays_out_of_the_agents_record(tmp
     first, reward = tr.replay.data["is_first"][:, :n], tr.replay.data["reward"][:, :n]
     own = reward[1][~first[1]].sum() + (0.0 if tr.is_first[1] else tr.reward[1])
     assert tr.reward_total == pytest.approx(float(own), rel=1e-5)  # env 1's rewards alone
+    guided = tr.replay.data["is_guided"][:, :n]
+    assert guided[0].all() and not guided[1].any()  # the replay marks the guide's steps
     moves = [codec.decode(int(a)) for a in tr.replay.data["action"][0, :n]]
     # env 0's actions are the guide's: it pans on its scan schedule and turns far less than random
     assert {m.pan_i for m in moves} >= {codec.PAN_LEFT, codec.PAN_RIGHT, codec.PAN_HOLD}

@@ -81,6 +81,19 @@ def test_a_replay_larger_than_memory_is_refused_with_the_size_named():
 
     avsn_obs = {"fused_image": ObsKey("image", (96, 96, 3)), "heat_vector": ObsKey("vector", (192,))}
     # per step: 27648 image bytes + 768 heat bytes + action 8 + reward 4 + 3 flags
-    assert replay_bytes(avsn_obs, 10) == 10 * (27648 + 768 + 8 + 4 + 3)
+    assert replay_bytes(avsn_obs, 10) == 10 * (27648 + 768 + 8 + 4 + 4)
     with pytest.raises(ReplayError, match=r"capacity=1000000000 steps needs .* GiB.*--replay-size"):
         Replay(avsn_obs, 4, 1_000_000_000)  # 28 TB
+
+
+def test_a_step_without_is_guided_is_the_agents_and_an_older_replay_loads_with_none_guided(tmp_path):
+    rp = Replay(SPEC, num_envs=2, capacity=20)
+    for t in range(6):
+        rp.add({**step(t), "is_guided": np.array([True, False])} if t % 2 else step(t))
+    np.testing.assert_array_equal(rp.data["is_guided"][:, :6], [[0, 1, 0, 1, 0, 1], [0] * 6])
+    state = {k: v for k, v in rp.state_dict().items() if k != "data/is_guided"}  # saved before the flag
+    np.savez(tmp_path / "old.npz", **state)
+    back = Replay(SPEC, num_envs=2, capacity=20)
+    back.load(tmp_path / "old.npz")
+    assert not back.data["is_guided"].any()
+    np.testing.assert_array_equal(back.data["obs"], rp.data["obs"])
