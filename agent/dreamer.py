@@ -16,7 +16,8 @@ Follows the reference 2024 revision ``dreamerv3/agent.py`` (``Agent.loss``, ``im
 
 Addition, stated: with ``loss_scales.bc`` > 0 the actor also imitates the replayed steps a scripted
 guide drove (``is_guided``; behaviour cloning on the posterior states, no gradient into the world
-model). The reference has no such term; the AVSN curriculum's first stage uses it (docs/agent.md).
+model unless ``bc_to_world_model``). The reference has no such term; the AVSN curriculum's first
+stage uses it (docs/agent.md).
 
 Deviation, stated: the reference replays stored latents (``replay_context: 1``) to start each training
 sequence from the state the policy had; here every training sequence starts from the zero state (as
@@ -227,7 +228,8 @@ class Dreamer(nn.Module):
 
         guided = batch.get("is_guided")  # every replayed batch has it; a synthetic one may not
         if cfg.loss_scales.bc and guided is not None:
-            losses["bc"], metrics["bc_acc"] = self._bc_loss(feat.detach(), actions, guided.bool())
+            bc_feat = feat if cfg.bc_to_world_model else feat.detach()
+            losses["bc"], metrics["bc_acc"] = self._bc_loss(bc_feat, actions, guided.bool())
 
         total = L.weighted_total(losses, dataclasses.asdict(cfg.loss_scales))
         metrics.update({f"loss/{k}": float(v.detach().mean()) for k, v in losses.items()})
@@ -235,7 +237,8 @@ class Dreamer(nn.Module):
 
     def _bc_loss(self, feat: torch.Tensor, actions: torch.Tensor, guided: torch.Tensor):
         """The actor's mean negative log-likelihood of the guide's actions on the guided steps of
-        ``feat`` [B, T, F] (zero without any), and how often its mode is the guide's action."""
+        ``feat`` [B, T, F] (zero without any), and how often its mode is the guide's action. The
+        gradient reaches whatever ``feat`` was not detached from."""
         if not bool(guided.any()):
             return torch.zeros((), device=feat.device), 0.0
         policy = self.policy_dist(feat[guided])

@@ -142,6 +142,10 @@ class DreamerConfig:
     retnorm_rate: float = 0.01
     retnorm_limit: float = 1.0
     repval_loss: bool = True
+    # Let the behaviour-cloning term (loss_scales.bc) train the encoder and the RSSM too, so that
+    # the posterior comes to carry what the guide's choice depends on (the goal's bearing); off,
+    # it trains the actor alone
+    bc_to_world_model: bool = False
     # torch.compile the world model's training functions (encoder, decoder + losses, posterior step)
     compile: bool = False
     # the update's compute dtype: "bfloat16" runs matmuls and convolutions in bf16 under autocast
@@ -194,6 +198,7 @@ SCHEDULE_FIELDS = (
     "compile",
     "precision",
     "loss_scales.bc",
+    "bc_to_world_model",
 )
 
 

@@ -61,4 +61,7 @@ avsn:
   # imitate a curriculum guide's replayed actions beside learning in imagination (docs/agent.md,
   # "Attempt 5"); without a guide no step is guided and the term is zero
   loss_scales: {bc: 1.0}
+  # ... and let that term shape the posterior: detached, the actor's imitation stalled at 55 % of
+  # the guide's choices, where a small MLP on the raw goal vector reaches 70 % (docs/agent.md)
+  bc_to_world_model: true
   compile: true

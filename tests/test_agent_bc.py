@@ -1,6 +1,7 @@
 """Behaviour cloning of a guide's replayed actions (``loss_scales.bc``): the actor imitates the
 guided steps of a batch, state by state, and the term leaves the world model and unguided batches alone."""
 
+import pytest
 import torch
 
 from avsn.agent.dreamer import Dreamer
@@ -60,11 +61,16 @@ def test_without_guided_steps_the_term_is_zero_and_the_loss_is_the_references():
     assert torch.allclose(total_bc, total_ref)
 
 
-def test_the_term_trains_the_actor_only():
+@pytest.mark.parametrize("to_world_model", [False, True])
+def test_the_term_trains_the_actor_and_the_representation_only_when_asked(to_world_model):
     zero_wm = [f"loss_scales.{k}=0.0" for k in ("rec", "rew", "con", "dyn", "rep")]
-    a = agent("loss_scales.bc=1.0", *zero_wm)
+    a = agent("loss_scales.bc=1.0", f"bc_to_world_model={str(to_world_model).lower()}", *zero_wm)
     total, _ = a.loss(cycle_batch(), imagine=False)
     total.backward()
-    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in a.actor.parameters())
-    for module in (a.encoder, a.rssm, a.decoder, a.reward, a.critic):
-        assert all(p.grad is None or p.grad.abs().sum() == 0 for p in module.parameters()), module
+
+    def trained(module):
+        return any(p.grad is not None and p.grad.abs().sum() > 0 for p in module.parameters())
+
+    assert trained(a.actor)
+    assert trained(a.encoder) == to_world_model and trained(a.rssm) == to_world_model
+    assert not any(trained(m) for m in (a.decoder, a.reward, a.cont, a.critic))

@@ -5,6 +5,7 @@ learning curve of that stage is read against (README.md here).
     python docs/results/curriculum_av/yardstick.py random --steps 3000 --seed 1
     python docs/results/curriculum_av/yardstick.py dreamer --checkpoint ../data/runs/av3/policy.pt
     python docs/results/curriculum_av/yardstick.py goal_seek_scan --goal-max-distance-m 5  # near_goals
+    python docs/results/curriculum_av/yardstick.py dreamer --checkpoint ... --greedy  # its likeliest actions
 
 Runs the policy in the environment of the stage ``goals`` (Inspection, 30 % of its obstacles, no
 pedestrians, heat off, 207 s goal timeouts; with ``--goal-max-distance-m 5`` the stage
@@ -33,12 +34,15 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--checkpoint", help="the dreamer policy's weights (a run's policy.pt)")
     p.add_argument("--goal-max-distance-m", type=float, help="goals at most this far (near_goals: 5)")
+    p.add_argument("--greedy", action="store_true", help="the dreamer policy takes its most likely action")
     args = p.parse_args()
     env = {**ENV, "goal_max_distance_m": args.goal_max_distance_m}
     source = EnvSource("inspection", **STAGE_1, env_kwargs=env)
     kwargs = {"seed": args.seed} if args.policy == "random" else {}
     if args.checkpoint:
         kwargs["checkpoint"] = args.checkpoint
+    if args.greedy:
+        kwargs["greedy"] = True
     policy = load_policy(args.policy, **kwargs)
     inputs, _ = source.reset(args.seed)
     policy.reset()
@@ -65,6 +69,8 @@ def main() -> None:
         head["goal_max_distance_m"] = args.goal_max_distance_m
     if args.checkpoint:
         head["checkpoint"] = args.checkpoint
+    if args.greedy:
+        head["greedy"] = True
     head.update(goals=goals, timeouts=timeouts, turns_toward=round(toward / turns, 3) if turns else None)
     print(json.dumps({**head, "reward_per_step": per_step["total"], "terms_per_step": per_step}))
 
