@@ -56,7 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="DreamerV3 setting over the preset's (repeatable; a resumed run must keep the same)",
+        help="DreamerV3 setting over the preset's (repeatable; a resumed run may change only the schedule "
+        "settings, such as opt.ac_lr or loss_scales.bc, and must repeat the ones it keeps)",
     )
     p.add_argument(
         "--threads",
