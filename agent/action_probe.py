@@ -77,11 +77,15 @@ def replay_means(replay_path: Path, groups: dict[str, np.ndarray]) -> dict[str, 
     return {name: [float(nxt[g[act] == k].mean()) for k in np.unique(g)] for name, g in groups.items()}
 
 
-def stored_replay(replay_path: Path) -> tuple[dict[str, np.ndarray], int, int, int]:
-    """A saved replay's arrays [E, filled, ...] by key, and its ``filled``, ``slots`` and ``pos``,
-    without the full-capacity buffer a :class:`~.replay.Replay` would allocate."""
+def stored_replay(
+    replay_path: Path, keys: tuple[str, ...] | None = None
+) -> tuple[dict[str, np.ndarray], int, int, int]:
+    """A saved replay's arrays [E, filled, ...] by key (only ``keys`` of them when given, and those
+    it holds), and its ``filled``, ``slots`` and ``pos``, without the full-capacity buffer a
+    :class:`~.replay.Replay` would allocate."""
     with np.load(replay_path) as z:
-        data = {k[len("data/") :]: z[k] for k in z.files if k.startswith("data/")}
+        names = [k for k in z.files if k.startswith("data/") and (keys is None or k[len("data/") :] in keys)]
+        data = {k[len("data/") :]: z[k] for k in names}
         return data, int(z["filled"]), int(z["slots"]), int(z["pos"])
 
 

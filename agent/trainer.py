@@ -144,7 +144,7 @@ class Trainer:
         step = dict(self.obs)
         step.update(action=action, reward=self.reward, is_first=self.is_first, is_last=self.is_last)
         step["is_terminal"] = self.is_terminal
-        step["is_guided"] = np.arange(self.tcfg.envs) < (self.guide.cfg.envs if self.guide is not None else 0)
+        step["is_guided"] = np.arange(self.tcfg.envs) < self.guided_envs
         self.replay.add(step)
         return action
 
@@ -194,7 +194,7 @@ class Trainer:
         """Act, send the actions, run the due updates while the environments step, receive."""
         self.stepper.send(self.act())
         self.env_steps += self.tcfg.envs
-        self.agent_steps += self.tcfg.envs - (self.guide.cfg.envs if self.guide is not None else 0)
+        self.agent_steps += self.tcfg.envs - self.guided_envs
         for _ in range(self.train_due()):
             self.log.train.append(self.train_once())
         self.receive(self.stepper.receive())
@@ -317,6 +317,11 @@ class Trainer:
             self.grad_steps,
         )
         return True
+
+    @property
+    def guided_envs(self) -> int:
+        """How many environments (0 .. n-1) the guide drives now."""
+        return self.guide.cfg.envs if self.guide is not None else 0
 
     def set_guide(self, cfg: GuideConfig | None) -> None:
         """Let a scripted guide drive environments 0 .. cfg.envs-1 from the next step on (None: none)."""

@@ -19,11 +19,13 @@ determines the guide's heading: the ceiling of an imitation that reads the goal.
 import argparse
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from avsn import action_codec as codec
+from avsn.agent.action_probe import stored_replay
 from avsn.agent.distributions import symexp
 from avsn.agent.policy import load_policy
 from avsn.envs.sources import EnvSource
@@ -63,11 +65,9 @@ def policy_part(checkpoint: str, warm: int, hold: int) -> list[dict]:
 
 
 def guide_part(replay: str, column: int | None, steps: int) -> dict:
-    with np.load(replay) as z:
-        filled = int(z["filled"])
-        keys = ("target", "velocities", "action")
-        data = {k: z[f"data/{k}"][:, :filled] for k in keys}
-        guided = z["data/is_guided"][:, :filled] if "data/is_guided" in z.files else None
+    keys = ("target", "velocities", "action")
+    data, *_ = stored_replay(Path(replay), (*keys, "is_guided"))
+    guided = data.get("is_guided")
     if guided is None or not guided.any():
         if column is None:
             raise SystemExit(f"{replay}: no step is marked is_guided; name the guide's stream with --column")
