@@ -45,6 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
         "empty replay, fresh optimizer (a resumed run ignores it)",
     )
     p.add_argument(
+        "--start-stage",
+        metavar="NAME",
+        help="with --init-weights: the stage a fresh run begins in (e.g. the stage after the "
+        "milestone's, when a run folder was lost); a resumed run ignores it",
+    )
+    p.add_argument(
         "--init-reset",
         metavar="NETS",
         default="",
@@ -184,6 +190,18 @@ def main(argv: list[str] | None = None) -> int:
             if args.start_from:
                 raise CurriculumError("--init-weights: a run starts from a branch or from weights, not both")
             check_reset(args.init_weights, list(reset))
+        start_stage = 0
+        if args.start_stage is not None:
+            names = [st.name for st in cur.stages]
+            if args.start_stage not in names:
+                raise CurriculumError(
+                    f"--start-stage: {args.start_stage!r} is not a stage of {args.config} {names}"
+                )
+            if not args.init_weights:
+                raise CurriculumError(
+                    "--start-stage: give --init-weights too (a later stage starts from trained weights)"
+                )
+            start_stage = names.index(args.start_stage)
     except (CurriculumError, ConfigError, ValueError, OSError, CheckpointFormatError) as e:
         print(f"avsn-train curriculum: {e}", file=sys.stderr)
         return 2
@@ -197,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             init_weights=args.init_weights,
             init_reset=reset,
+            start_stage=start_stage,
         )
     except (ConfigError, ValueError) as e:
         print(f"avsn-train curriculum: {e}", file=sys.stderr)

@@ -122,13 +122,18 @@ class CurriculumRunner:
         progress=True,
         init_weights: str | None = None,
         init_reset: tuple[str, ...] = (),
+        start_stage: int = 0,
     ):
         """``init_weights``: a policy file whose weights a *fresh* run starts from (its networks in
-        ``init_reset`` keep their fresh initialization); a resumed run ignores it."""
+        ``init_reset`` keep their fresh initialization); a resumed run ignores it. ``start_stage``:
+        the stage a fresh run begins in (a run that lost its folder continues from a milestone
+        policy of the stage before); a resumed run's checkpoint decides its stage."""
         self.cur = cur
         self.logdir = Path(logdir)
         existed = self.logdir.exists()
-        tcfg = train_config(cur, str(self.logdir), seed, device, stage_hint(self.logdir, len(cur.stages)))
+        resumed = (self.logdir / CHECKPOINT).exists()
+        hint = stage_hint(self.logdir, len(cur.stages)) if resumed else start_stage
+        tcfg = train_config(cur, str(self.logdir), seed, device, hint)
         tcfg.progress = progress
         self.trainer = Trainer(tcfg)
         self.state = CurriculumState()
@@ -166,7 +171,13 @@ class CurriculumRunner:
         elif init_weights:
             log.info("resuming %s: --init-weights %s is not applied again", self.logdir, init_weights)
         if not self.state.history:
-            self.state.history.append(StageRecord(0, cur.stages[0].name, cur.stages[0].env, 0))
+            k = start_stage if fresh else 0
+            self.state.stage_index = k
+            self.state.history.append(StageRecord(k, cur.stages[k].name, cur.stages[k].env, 0))
+            if k:
+                log.info("a fresh run: starting at stage %d (%s)", k, cur.stages[k].name)
+        elif start_stage:
+            log.info("resuming %s: the checkpoint's stage is kept, not --start-stage", self.logdir)
 
     def _start_branch(self, source: Path) -> None:
         """Continue another run's training state through this curriculum's stages, from stage 0."""

@@ -4,8 +4,10 @@
 # changes; weights, optimizer and replay carry from stage to stage. Stages: Inspection with near
 # point goals and few obstacles; point goals anywhere; then the full obstacle set; then one, two,
 # three pedestrians; then Island; then Construction. A stage ends on its criterion or at its step
-# cap (docs/agent.md, "The curriculum"). The caps add up to 820k env steps; the issue's budget is
-# 16 h of this 2-core machine (~22 env steps/s without the attention model, ~13 with it).
+# cap (docs/agent.md, "The curriculum"). The issue's budget is 16 h of this 2-core machine (~15 env
+# steps/s without the attention model, ~12 with it). Attempts 1-5 spent 13.2 h of it reaching the end
+# of stage 2 (goals), so the caps of the six stages after it were cut from 580k env steps to 105k to
+# fit the 2.8 h left, and their plateau windows with them (docs/results/curriculum_av/README.md).
 train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs:
@@ -46,7 +48,7 @@ stages:
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 1.0, num_pedestrians: 0, heat: none}
     advance: {success: {attempts: 30, at_least: 0.6}}
-    max_steps: 80000
+    max_steps: 20000    # was 80000
     learner_threads: 2
     branch: true        # YOLO+Depth and No Social Nav start from here (branches/2_obstacles)
   - name: ped1
@@ -54,28 +56,28 @@ stages:
     env_kwargs: {num_pedestrians: 1}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000    # was 80000
   - name: ped2
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 2}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000    # was 80000
   - name: ped3
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 3}
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 100000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000    # was 100000
   - name: island
     env: avsn/Island-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000    # was 120000
   - name: construction
     env: avsn/Construction-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000    # was 120000

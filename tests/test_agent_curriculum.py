@@ -290,12 +290,28 @@ def test_a_new_run_starts_from_a_policy_files_weights_with_the_named_networks_fr
     assert all(torch.equal(v, trained[k]) for k, v in again.trainer.agent.state_dict().items())
 
 
+def test_a_new_run_from_a_milestone_can_begin_in_a_later_stage(tmp_path):
+    cur = load_curriculum(tiny_curriculum(tmp_path))
+    seed_everything(0)
+    CurriculumRunner(cur, tmp_path / "main", progress=False).run()
+    source = tmp_path / "main" / "policies" / "0_short.pt"
+    runner = CurriculumRunner(cur, tmp_path / "new", progress=False, init_weights=str(source), start_stage=1)
+    assert runner.trainer.tcfg.env_kwargs == {"sutton_barto_reward": True}  # stage 1's environments
+    assert runner.run()["done"] and runner.trainer.env_steps == 60  # stage 1's cap, from step 0
+    stages = json.loads((tmp_path / "new" / "curriculum.json").read_text())["stages"]
+    rows = [(s["index"], s["name"], s["start_steps"], s["end_steps"]) for s in stages]
+    assert rows == [(1, "barto", 0, 60)]
+    assert sorted(p.name for p in (tmp_path / "new" / "policies").iterdir()) == ["1_barto.pt"]
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
         (["--init-reset", "actor"], "--init-reset: give --init-weights too"),
         (["--init-weights", "NOFILE"], "no such weights file"),
         (["--init-weights", "POLICY", "--init-reset", "actor,wings"], "holds no network 'wings'"),
+        (["--start-stage", "barto"], "--start-stage: give --init-weights too"),
+        (["--init-weights", "POLICY", "--start-stage", "nope"], "--start-stage: 'nope' is not a stage"),
     ],
 )
 def test_the_commands_init_weights_refuses_bad_input_before_creating_the_run(tmp_path, capsys, args, message):
