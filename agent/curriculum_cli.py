@@ -82,26 +82,36 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _goal_counters(lines: list[dict], at_steps: int) -> tuple[int, int]:
+    """(goals reached, goal attempts) of the agent's own environments up to env step ``at_steps``:
+    the run's counters on its last metric line at or before it."""
+    before = [ln for ln in lines if "goal_attempts" in ln and ln["env_steps"] <= at_steps]
+    return (before[-1]["goals_reached"], before[-1]["goal_attempts"]) if before else (0, 0)
+
+
 def stage_summary(logdir: Path) -> list[dict]:
-    """Per stage: env steps, episodes, mean return and success rate of its episodes."""
+    """Per stage: env steps, episodes and their mean return, and the goal success over every goal
+    attempt in the stage (from the metric lines' counters: a 6000-step episode holds many attempts,
+    and a stage may end before its environments finish one)."""
     eps = [json.loads(ln) for ln in (logdir / "episodes.jsonl").read_text().splitlines() if ln]
     stages = json.loads((logdir / STATE).read_text())["stages"]
+    lines = [json.loads(ln) for ln in (logdir / "metrics.jsonl").read_text().splitlines() if ln]
+    last_steps = lines[-1]["env_steps"] if lines else 0
     out = []
     for st in stages:
         mine = [e for e in eps if e.get("stage") == st["name"]]
-        goals = sum(e.get("goals", 0) for e in mine)
-        attempts = goals + sum(e.get("timeouts", 0) for e in mine)
-        end = st["end_steps"]
+        end = st["end_steps"] if st["end_steps"] is not None else max(last_steps, st["start_steps"])
+        goals0, attempts0 = _goal_counters(lines, st["start_steps"])
+        goals1, attempts1 = _goal_counters(lines, end)
+        attempts = attempts1 - attempts0
         out.append(
             {
                 "stage": st["name"],
-                "env_steps": (
-                    end if end is not None else (mine[-1]["env_steps"] if mine else st["start_steps"])
-                )
-                - st["start_steps"],
+                "env_steps": end - st["start_steps"],
                 "episodes": len(mine),
                 "mean_return": float(np.mean([e["return"] for e in mine])) if mine else float("nan"),
-                "success": goals / attempts if attempts else float("nan"),
+                "goal_attempts": attempts,
+                "success": (goals1 - goals0) / attempts if attempts else float("nan"),
                 "reason": st["reason"],
             }
         )

@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from avsn.atomic import write_json_atomic
 
 from .conditions import Condition, get_condition
@@ -115,6 +117,31 @@ def condition_unavailable() -> tuple[type[BaseException], ...]:
     return (FileNotFoundError, CheckpointFormatError, Unavailable, RegistryLoadError)
 
 
+def drive(
+    policy, source, steps: int, episode_seed: int, progress=None
+) -> tuple[dict[str, np.ndarray], float]:
+    """``policy`` drives ``source`` for ``steps`` control steps from ``source.reset(episode_seed)``:
+    the per-step records (:class:`StepRecorder`) and the seconds spent in ``policy.act``.
+    ``progress(n)`` hears of every ``PROGRESS_EVERY`` steps done."""
+    inputs, _ = source.reset(episode_seed)
+    policy.reset()
+    rec = StepRecorder()
+    policy_s = 0.0
+    for k in range(steps):
+        t0 = time.perf_counter()
+        cmd = policy.act(inputs)
+        policy_s += time.perf_counter() - t0
+        inputs, info = source.step(cmd)
+        rec.add(info)
+        if info["events"]["timed_out"]:  # respawned elsewhere: as the rl role does, start afresh
+            policy.reset()
+        if progress is not None and (k + 1) % PROGRESS_EVERY == 0:
+            progress(PROGRESS_EVERY)
+    if progress is not None:
+        progress(steps % PROGRESS_EVERY)
+    return rec.arrays(), policy_s
+
+
 def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
     """Run one unit to the end and store it; returns its summary (also written as JSON)."""
     from avsn.agent.policy import load_policy
@@ -136,26 +163,12 @@ def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
         _report(unit.uid, unit.steps)
         return {"unit": unit.uid, "condition": unit.condition, "error": f"{type(err).__name__}: {err}"}
     try:
-        inputs, _ = source.reset(unit.episode_seed)
-        policy.reset()
-        rec = StepRecorder()
         t_loop = time.perf_counter()
-        policy_s = 0.0
-        for k in range(unit.steps):
-            t0 = time.perf_counter()
-            cmd = policy.act(inputs)
-            policy_s += time.perf_counter() - t0
-            inputs, info = source.step(cmd)
-            rec.add(info)
-            if info["events"]["timed_out"]:  # respawned elsewhere: as the rl role does, start afresh
-                policy.reset()
-            if (k + 1) % PROGRESS_EVERY == 0:
-                _report(unit.uid, PROGRESS_EVERY)
-        _report(unit.uid, unit.steps % PROGRESS_EVERY)
+        report = lambda n: _report(unit.uid, n)  # noqa: E731
+        arrays, policy_s = drive(policy, source, unit.steps, unit.episode_seed, report)
         loop_s = time.perf_counter() - t_loop
     finally:
         source.close()
-    arrays = rec.arrays()
     summary = {
         "unit": unit.uid,
         **dataclasses.asdict(unit),

@@ -2,6 +2,7 @@
 and a stopped run resumes in the stage it was in."""
 
 import json
+import math
 import os
 import signal
 from pathlib import Path
@@ -195,6 +196,27 @@ def test_stages_advance_at_their_caps_and_a_stopped_run_resumes_in_its_stage(tmp
     assert all(-1.0 <= ln["reward_per_step"] <= 0.0 for ln in lines if ln["stage"] == "barto")
     fig = plot(tmp_path / "run", tmp_path / "fig4.png")  # Figure 4 of the run
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_stage_summary_counts_every_goal_attempt_not_only_finished_episodes(tmp_path):
+    from avsn.agent.curriculum_cli import stage_summary
+
+    def jsonl(name, rows):
+        (tmp_path / name).write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+    stages = [
+        {"index": 0, "name": "a", "start_steps": 0, "end_steps": 2000, "reason": "success"},
+        {"index": 1, "name": "b", "start_steps": 2000, "end_steps": None, "reason": None},
+    ]
+    (tmp_path / "curriculum.json").write_text(json.dumps({"stages": stages}))
+    # the run's counters are cumulative; stage b has not finished an episode yet
+    counters = [(1000, 1, 4), (2000, 3, 5), (3000, 3, 7), (4000, 5, 9)]
+    jsonl("metrics.jsonl", [{"env_steps": n, "goals_reached": g, "goal_attempts": a} for n, g, a in counters])
+    jsonl("episodes.jsonl", [{"stage": "a", "env_steps": 1500, "return": 10.0, "goals": 1, "timeouts": 3}])
+    a, b = stage_summary(tmp_path)
+    assert (a["env_steps"], a["episodes"], a["goal_attempts"], a["success"]) == (2000, 1, 5, 3 / 5)
+    assert (b["env_steps"], b["episodes"], b["goal_attempts"], b["success"]) == (2000, 0, 4, 2 / 4)
+    assert math.isnan(b["mean_return"]) and a["mean_return"] == 10.0
 
 
 class RecordsThreads(CurriculumRunner):
