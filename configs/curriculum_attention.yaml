@@ -38,35 +38,35 @@ stages:
     env: avsn/Inspection-v0
     env_kwargs: {density_scale: 1.0, num_pedestrians: 0, heat: none}
     advance: {success: {attempts: 30, at_least: 0.6}}
-    max_steps: 80000
+    max_steps: 20000
     learner_threads: 2
   - name: ped1
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 1}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
   - name: ped2
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 2}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
   - name: ped3
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 3}
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 100000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
   - name: island
     env: avsn/Island-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000
   - name: construction
     env: avsn/Construction-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000

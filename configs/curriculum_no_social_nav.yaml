@@ -4,6 +4,9 @@
 # stage 3 (obstacles):
 #   avsn-train curriculum --config configs/curriculum_no_social_nav.yaml \
 #       --start-from ../data/runs/av/branches/2_obstacles --logdir ../data/runs/no_social_nav
+# Its stages and caps are Active Vision's from ped1 on (tests/test_ablations.py). Should the
+# branch folder be lost, --init-weights with that run's obstacles milestone policy starts it
+# from the weights instead (empty replay, fresh optimizer).
 train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs: {camera: fast, detector: sim, depth: sim, heat: attention, mode: train, social_reward: false}
@@ -13,28 +16,28 @@ stages:
     env_kwargs: {num_pedestrians: 1}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
   - name: ped2
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 2}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
   - name: ped3
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 3}
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 100000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
   - name: island
     env: avsn/Island-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000
   - name: construction
     env: avsn/Construction-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000

@@ -9,6 +9,9 @@
 # pedestrians, Island, Construction; measured 2026-12-15), so the
 # four workers take about 0.15 of a core at the run's rate and the learner gets both cores in every
 # stage (learner_threads: 2; docs/agent.md).
+# Its stages and caps are Active Vision's from ped1 on (tests/test_ablations.py). Should the
+# branch folder be lost, --init-weights with that run's obstacles milestone policy starts it
+# from the weights instead (empty replay, fresh optimizer).
 train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs: {camera: fast, detector: sim, depth: sim, heat: none, mode: train}
@@ -18,33 +21,33 @@ stages:
     env_kwargs: {num_pedestrians: 1}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
     learner_threads: 2
   - name: ped2
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 2}
     advance:
       success: {attempts: 30, at_least: 0.6}
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 40000}
-    max_steps: 80000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
     learner_threads: 2
   - name: ped3
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 3}
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 100000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
     learner_threads: 2
   - name: island
     env: avsn/Island-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000
     learner_threads: 2
   - name: construction
     env: avsn/Construction-v0
     advance:
-      plateau: {window_steps: 20000, min_gain: 0.002, min_steps: 60000}
-    max_steps: 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
+    max_steps: 20000
     learner_threads: 2
