@@ -4,18 +4,21 @@ pedestrian encounter than ``goal_seek_scan``, both driving the same world for th
     python docs/results/curriculum_av/ship_check.py --checkpoint ../data/runs/av6/policy.pt
     python docs/results/curriculum_av/ship_check.py --minutes 20 --world island --seed 7
 
-Both run in the environment of the ``Active Vision`` condition of ``avsn-eval`` (its shipped
-attention model as heat source, the world's own pedestrians, 207 s goal timeouts with respawn) from
-the same episode seed, through the evaluation's own loop (``avsn.evaluation.units.drive``) and
-metrics. Prints one JSON line per policy (goals, timeouts, < 0.5 m encounters as 1 Hz samples,
-goals per encounter) and a last line with the verdict. A gate, not the evaluation: the paper's
-numbers come from ``avsn-eval run`` (90 sim minutes per world).
+Both run side by side (a process each) in the environment of the ``Active Vision`` condition of
+``avsn-eval`` (its shipped attention model as heat source, the world's own pedestrians, 207 s goal
+timeouts with respawn) from the same episode seed, through the evaluation's own loop
+(``avsn.evaluation.units.drive``) and metrics. Prints one JSON line per policy (goals, timeouts,
+< 0.5 m encounters as 1 Hz samples, goals per encounter) and a last line with the verdict. A
+gate, not the evaluation: the paper's numbers come from ``avsn-eval run`` (90 sim minutes a world).
 """
 
 import argparse
 import json
 import logging
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
+import torch
 from tqdm import tqdm
 
 from avsn.agent.policy import load_policy
@@ -28,6 +31,9 @@ KEYS = ("goals", "timeouts", "lt_0.5", "goals_per_lt_0.5", "success_rate", "pede
 
 
 def check(name: str, policy_kwargs: dict, args, env_kwargs: dict) -> dict:
+    """One policy's run, in its own process: one torch thread (two processes on two cores; torch's
+    default of two threads each makes an attention-heat step about 10x slower)."""
+    torch.set_num_threads(1)
     steps = round(args.minutes * 60 * CONTROL_HZ)
     source = EnvSource(args.world, world_seed=args.world_seed, env_kwargs=env_kwargs)
     try:
@@ -53,8 +59,9 @@ def main() -> None:
     cond = get_condition("Active Vision", args.checkpoint)
     if cond.policy is None:
         raise SystemExit(f"ship_check.py: no policy to check: {cond.needs}")
-    rows = [check(cond.policy, cond.policy_kwargs, args, cond.env_kwargs)]
-    rows.append(check("goal_seek_scan", {}, args, cond.env_kwargs))
+    runs = [(cond.policy, cond.policy_kwargs), ("goal_seek_scan", {})]
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:  # a core each
+        rows = list(pool.map(check, *zip(*runs, strict=True), [args] * 2, [cond.env_kwargs] * 2))
     for row in rows:
         print(json.dumps(row))
     mine, scripted = (r["goals_per_lt_0.5"] for r in rows)
