@@ -6,8 +6,11 @@
 # three pedestrians; then Island; then Construction. A stage ends on its criterion or at its step
 # cap (docs/agent.md, "The curriculum"). The issue's budget is 16 h of this 2-core machine (~15 env
 # steps/s without the attention model, ~12 with it). Attempts 1-5 spent 13.2 h of it reaching the end
-# of stage 2 (goals), so the caps of the six stages after it were cut from 580k env steps to 105k to
+# of stage 2 (goals), so the caps of the six stages after it were cut from 580k env steps to 95k to
 # fit the 2.8 h left, and their plateau windows with them (docs/results/curriculum_av/README.md).
+# The guide drives one environment in every stage after goals too: a run that went on from the goals
+# milestone without it (empty replay, so no guided steps left to imitate) stopped turning within
+# 20k env steps of obstacles (turns_toward 0.35, 0 goals in the yardstick; attempt 5's README).
 train_preset: avsn
 env_modules: [avsn.envs]
 env_kwargs:
@@ -50,6 +53,7 @@ stages:
     advance: {success: {attempts: 30, at_least: 0.6}}
     max_steps: 20000    # was 80000
     learner_threads: 2
+    guide: {policy: goal_seek_scan, envs: 1}
     branch: true        # YOLO+Depth and No Social Nav start from here (branches/2_obstacles)
   - name: ped1
     env: avsn/Inspection-v0
@@ -58,6 +62,7 @@ stages:
       success: {attempts: 30, at_least: 0.6}
       plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
     max_steps: 15000    # was 80000
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: ped2
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 2}
@@ -65,19 +70,23 @@ stages:
       success: {attempts: 30, at_least: 0.6}
       plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
     max_steps: 15000    # was 80000
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: ped3
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 3}
     advance:
       plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
     max_steps: 15000    # was 100000
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: island
     env: avsn/Island-v0
     advance:
-      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
-    max_steps: 20000    # was 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000    # was 120000
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: construction
     env: avsn/Construction-v0
     advance:
-      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
-    max_steps: 20000    # was 120000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000    # was 120000
+    guide: {policy: goal_seek_scan, envs: 1}

@@ -24,6 +24,7 @@ stages:
       plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
     max_steps: 15000
     learner_threads: 2
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: ped2
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 2}
@@ -32,6 +33,7 @@ stages:
       plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
     max_steps: 15000
     learner_threads: 2
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: ped3
     env: avsn/Inspection-v0
     env_kwargs: {num_pedestrians: 3}
@@ -39,15 +41,18 @@ stages:
       plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
     max_steps: 15000
     learner_threads: 2
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: island
     env: avsn/Island-v0
     advance:
-      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
-    max_steps: 20000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
     learner_threads: 2
+    guide: {policy: goal_seek_scan, envs: 1}
   - name: construction
     env: avsn/Construction-v0
     advance:
-      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 15000}
-    max_steps: 20000
+      plateau: {window_steps: 5000, min_gain: 0.002, min_steps: 10000}
+    max_steps: 15000
     learner_threads: 2
+    guide: {policy: goal_seek_scan, envs: 1}

@@ -37,11 +37,14 @@ def test_the_stages_after_the_branch_are_the_active_vision_ones():
     after = av.stages[[s.name for s in av.stages].index("obstacles") + 1 :]
     for condition in ("yolo_depth", "no_social_nav"):
         ab = load_curriculum(CONFIGS / f"curriculum_{condition}.yaml")
-        assert [(s.name, s.env, s.max_steps, s.advance) for s in ab.stages] == [
-            (s.name, s.env, s.max_steps, s.advance) for s in after
+        assert [(s.name, s.env, s.max_steps, s.advance, s.guide) for s in ab.stages] == [
+            (s.name, s.env, s.max_steps, s.advance, s.guide) for s in after
         ]
     att = load_curriculum(CONFIGS / "curriculum_attention.yaml")
     assert [s.name for s in att.stages] == [s.name for s in av.stages]  # the gaze differs from stage 1
+    assert [(s.max_steps, s.advance, s.guide) for s in att.stages] == [
+        (s.max_steps, s.advance, s.guide) for s in av.stages
+    ]
 
 
 @pytest.mark.parametrize("condition", ["yolo_depth", "active_vision"])
