@@ -82,6 +82,23 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _jsonl(path: Path) -> list[dict]:
+    """The rows of a JSON-lines log; none while the run has not written it (a run finishes its
+    first 6000-step episodes only after about 24k env steps)."""
+    if not path.exists():
+        return []
+    return [json.loads(ln) for ln in path.read_text().splitlines() if ln]
+
+
+def run_logs(logdir: Path) -> tuple[list[dict], list[dict], list[dict]]:
+    """A curriculum run's episodes, stage records and metric lines; ``FileNotFoundError`` naming
+    the folder when it holds no curriculum run."""
+    if not (logdir / STATE).is_file():
+        raise FileNotFoundError(f"{logdir}: no {STATE} here (not a curriculum run folder)")
+    stages = json.loads((logdir / STATE).read_text())["stages"]
+    return _jsonl(logdir / "episodes.jsonl"), stages, _jsonl(logdir / "metrics.jsonl")
+
+
 def _goal_counters(lines: list[dict], at_steps: int) -> tuple[int, int]:
     """(goals reached, goal attempts) of the agent's own environments up to env step ``at_steps``:
     the run's counters on its last metric line at or before it."""
@@ -93,9 +110,7 @@ def stage_summary(logdir: Path) -> list[dict]:
     """Per stage: env steps, episodes and their mean return, and the goal success over every goal
     attempt in the stage (from the metric lines' counters: a 6000-step episode holds many attempts,
     and a stage may end before its environments finish one)."""
-    eps = [json.loads(ln) for ln in (logdir / "episodes.jsonl").read_text().splitlines() if ln]
-    stages = json.loads((logdir / STATE).read_text())["stages"]
-    lines = [json.loads(ln) for ln in (logdir / "metrics.jsonl").read_text().splitlines() if ln]
+    eps, stages, lines = run_logs(logdir)
     last_steps = lines[-1]["env_steps"] if lines else 0
     out = []
     for st in stages:
@@ -127,9 +142,7 @@ def plot(logdir: str | Path, out: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     logdir = Path(logdir)
-    eps = [json.loads(ln) for ln in (logdir / "episodes.jsonl").read_text().splitlines() if ln]
-    stages = json.loads((logdir / STATE).read_text())["stages"]
-    lines = [json.loads(ln) for ln in (logdir / "metrics.jsonl").read_text().splitlines() if ln]
+    eps, stages, lines = run_logs(logdir)
     rates = [(ln["env_steps"], ln["reward_per_step"]) for ln in lines if "reward_per_step" in ln]
     fig, (ax, rx, bx) = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [3, 2, 1]})
     if eps:
@@ -158,7 +171,10 @@ def plot(logdir: str | Path, out: str | Path) -> Path:
     ax.set_xlabel("env steps")
     ax.set_ylabel("episodic return")
     ax.set_title("Figure 4: return over the curriculum (dashed: stage starts)")
-    ax.legend(loc="lower right", fontsize=8)
+    if eps:
+        ax.legend(loc="lower right", fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no episode finished yet", ha="center", transform=ax.transAxes)
     summ = stage_summary(logdir)
     bx.bar(range(len(summ)), [0 if np.isnan(s["success"]) else s["success"] for s in summ])
     bx.set_xticks(range(len(summ)), [s["stage"] for s in summ], rotation=60, ha="right", fontsize=7)
@@ -175,7 +191,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [curriculum] %(levelname)s %(message)s")
     args = build_parser().parse_args(argv)
     if args.plot:
-        print(plot(args.plot, args.out))
+        try:
+            print(plot(args.plot, args.out))
+        except FileNotFoundError as e:
+            print(f"avsn-train curriculum: --plot: {e}", file=sys.stderr)
+            return 2
         for row in stage_summary(Path(args.plot)):
             print(json.dumps(row))
         return 0

@@ -219,6 +219,21 @@ def test_the_stage_summary_counts_every_goal_attempt_not_only_finished_episodes(
     assert math.isnan(b["mean_return"]) and a["mean_return"] == 10.0
 
 
+def test_figure_4_draws_a_run_that_has_finished_no_episode_and_refuses_a_folder_without_a_run(
+    tmp_path, capsys
+):
+    from avsn.agent.curriculum_cli import main
+
+    stages = [{"index": 2, "name": "obstacles", "start_steps": 0, "end_steps": None, "reason": None}]
+    (tmp_path / "curriculum.json").write_text(json.dumps({"stages": stages}))
+    (tmp_path / "metrics.jsonl").write_text(json.dumps({"env_steps": 1000, "reward_per_step": -0.1}) + "\n")
+    assert main(["--plot", str(tmp_path), "--out", str(tmp_path / "fig4.png")]) == 0
+    assert (tmp_path / "fig4.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["--plot", str(tmp_path / "fig4.png.d"), "--out", str(tmp_path / "x.png")]) == 2
+    assert "no curriculum.json here (not a curriculum run folder)" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
 class RecordsThreads(CurriculumRunner):
     """Notes the learner's torch thread count in each stage."""
 
