@@ -168,6 +168,10 @@ def plot(logdir: str | Path, out: str | Path) -> Path:
             fontsize=7,
             transform=ax.get_xaxis_transform(),
         )
+    end_steps = max([ln["env_steps"] for ln in lines] + [st["end_steps"] or 0 for st in stages])
+    if end_steps > 0:  # both curves over the whole run, also where no episode has finished
+        ax.set_xlim(0, end_steps)
+        rx.set_xlim(0, end_steps)
     ax.set_xlabel("env steps")
     ax.set_ylabel("episodic return")
     ax.set_title("Figure 4: return over the curriculum (dashed: stage starts)")

@@ -2,7 +2,8 @@
 # `avsn-supervisor start`. sim renders the fisheye and drives the rover; frame_acquisition passes
 # the camera frame on; fusion rectifies the selected window and builds the observation; rl drives
 # with the scripted goal_seek_scan policy (agent/scripted.py: goal-seeking with window scanning,
-# NOT the trained agent). attention_inference runs the shipped attention model on the center
+# NOT the trained agent; the shipped Active Vision policy, `policy: dreamer`, reaches fewer goals per
+# < 0.5 m encounter than it: docs/results/curriculum_av/ship_check.py, README there). attention_inference runs the shipped attention model on the center
 # window at 5 Hz; fusion adds its heatmap to the observation.
 # `avsn-supervisor start --config configs/run_bench_graph.yaml` runs the benchmark graph instead.
 clock: realtime          # or lockstep: reproducible, as fast as the pipeline computes

@@ -12,7 +12,7 @@ from avsn.agent.dreamer_policy import DreamerPolicy
 from avsn.agent.policy import PolicyNotFound, available_policies, load_policy
 from avsn.agent.spaces import obs_spec
 from avsn.agent.weights import export_policy
-from avsn.command import Command
+from avsn.command import Command, policy_inputs
 
 
 def test_registry_knows_dreamer_and_random_and_rejects_unknown_names():
@@ -134,6 +134,19 @@ def test_dreamer_without_a_checkpoint_names_how_to_get_one():
         assert "avsn-train curriculum --config configs/curriculum_active_vision.yaml" in str(e)
         with pytest.raises(Unavailable):
             load_policy("dreamer")
-    else:
+    else:  # the shipped policy: it loads with no argument and drives a real observation
+        from avsn.envs.env import AVSNEnv
+
         pol = load_policy("dreamer")
         assert pol.meta is not None and path.name == "active_vision.pt"
+        env = AVSNEnv("inspection")
+        try:
+            obs, info = env.reset(seed=3)
+            pol.reset()
+            for _ in range(5):
+                cmd = pol.act(policy_inputs(obs, info))
+                assert isinstance(cmd, Command) and 0 <= cmd.action_index < codec.NUM_ACTIONS
+                assert cmd == Command.from_action(cmd.action_index, int(obs["vis_window"]))
+                obs, _, _, _, info = env.step(cmd.action_index)
+        finally:
+            env.close()

@@ -101,8 +101,10 @@ def test_a_rerun_on_ray_skips_finished_units(tmp_path, ray_local):
 
 def test_avsn_eval_run_with_the_ray_backend_writes_the_run_folder_and_report(tmp_path, ray_local):
     out = tmp_path / "eval"
+    # Active Vision with a checkpoint that is not there: reported missing, shipped or not
     args = ["--conditions", "Nav2 (forward)", "Active Vision", "--worlds", "island", "--minutes", "0.1",
-            "--segment-minutes", "0.1", "--source", "sim", "--no-progress"]  # fmt: skip
+            "--segment-minutes", "0.1", "--source", "sim", "--no-progress",
+            "--checkpoint", "Active Vision=/nonexistent/active_vision.pt"]  # fmt: skip
     assert main(["run", "--out", str(out), *args, "--backend", "ray", "--max-retries", "1"]) == 0
     assert sorted(p.name for p in (out / "units").iterdir()) == [
         "nav2_forward__island__s0__k000.json",

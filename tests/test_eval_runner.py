@@ -18,8 +18,11 @@ from avsn.evaluation.records import load_records
 from avsn.evaluation.runner import EvalSettings, plan_units, run_unit, unit_paths
 from avsn.runtime import semaphores
 
+# Active Vision with a checkpoint that is not there: a learned condition the report lists as missing,
+# whether or not the package ships its policy
 ARGS = ["--conditions", "Nav2 (forward)", "Active Vision", "--worlds", "island", "--minutes", "0.8",
-        "--segment-minutes", "0.2", "--workers", "1", "--source", "sim", "--no-progress"]  # fmt: skip
+        "--segment-minutes", "0.2", "--workers", "1", "--source", "sim", "--no-progress",
+        "--checkpoint", "Active Vision=/nonexistent/active_vision.pt"]  # fmt: skip
 
 
 def test_plan_names_units_and_reports_missing_conditions(tmp_path):
