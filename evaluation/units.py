@@ -118,11 +118,12 @@ def condition_unavailable() -> tuple[type[BaseException], ...]:
 
 
 def drive(
-    policy, source, steps: int, episode_seed: int, progress=None
+    policy, source, steps: int, episode_seed: int, progress=None, on_step=None
 ) -> tuple[dict[str, np.ndarray], float]:
     """``policy`` drives ``source`` for ``steps`` control steps from ``source.reset(episode_seed)``:
     the per-step records (:class:`StepRecorder`) and the seconds spent in ``policy.act``.
-    ``progress(n)`` hears of every ``PROGRESS_EVERY`` steps done."""
+    ``progress(n)`` hears of every ``PROGRESS_EVERY`` steps done; ``on_step(info)`` sees every
+    step's ``info`` (for what the records leave out, e.g. pedestrian positions)."""
     inputs, _ = source.reset(episode_seed)
     policy.reset()
     rec = StepRecorder()
@@ -133,6 +134,8 @@ def drive(
         policy_s += time.perf_counter() - t0
         inputs, info = source.step(cmd)
         rec.add(info)
+        if on_step is not None:
+            on_step(info)
         if info["events"]["timed_out"]:  # respawned elsewhere: as the rl role does, start afresh
             policy.reset()
         if progress is not None and (k + 1) % PROGRESS_EVERY == 0:
