@@ -1,4 +1,4 @@
-"""The gaze link: pedestrians entering a side window, the pans that follow, and chance; checked on
+"""The gaze link: pedestrians entering a side window, the pans that follow, and chance, checked on
 hand-made tracks whose answers are counted by hand."""
 
 import math
@@ -52,3 +52,20 @@ def test_no_event_when_the_pedestrian_is_far_in_the_selected_window_or_across_a_
     assert gaze_link(*still(yaw_deg=30.0), track(30.0), w).events == 0  # dead ahead: the center window
     episode = np.where(np.arange(T) < 10, 0, 1)  # respawned as the pedestrian appears
     assert gaze_link(*still(), track(30.0), w, episode=episode).events == 0
+
+
+def test_side_by_side_reads_the_common_arguments_and_names_a_missing_policy(monkeypatch):
+    import argparse
+    import dataclasses
+
+    from avsn.evaluation import side_by_side as sbs
+    from avsn.evaluation.conditions import CONDITIONS
+
+    p = argparse.ArgumentParser()
+    sbs.add_arguments(p, default_minutes=7.0)
+    args = p.parse_args(["--world", "island"])
+    assert (args.world, args.minutes, args.seed, args.checkpoint) == ("island", 7.0, 0, None)
+    missing = dataclasses.replace(CONDITIONS["Active Vision"], needs="no policy file here")
+    monkeypatch.setattr(sbs, "get_condition", lambda name, checkpoint=None: missing)
+    with pytest.raises(SystemExit, match=r"check\.py: no policy to check: no policy file here"):
+        sbs.side_by_side(print, args, "check.py")
