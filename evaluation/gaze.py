@@ -64,15 +64,14 @@ def gaze_link(
     bearing = np.arctan2(rel[..., 1], rel[..., 0]) - np.asarray(yaw_rad)[:, None]
     seen = in_window(bearing) & (dist <= max_dist_m)[..., None]  # [T,P,W]; NaN compares False
 
-    # moved[d][t]: within the horizon after t (same episode) the window moved in direction d
-    moved = {d: np.zeros(T, bool) for d in (-1, 1)}
-    for t in range(T - horizon_steps):
-        if ep[t + horizon_steps] != ep[t]:
-            continue
-        ahead = w[t + 1 : t + 1 + horizon_steps] - w[t]
-        moved[-1][t], moved[1][t] = bool((ahead < 0).any()), bool((ahead > 0).any())
+    # valid[t]: a whole horizon follows t in the same episode; moved[d][t]: within it the window
+    # moved in direction d
     valid = np.zeros(T, bool)
     valid[: T - horizon_steps] = ep[horizon_steps:] == ep[: T - horizon_steps]
+    moved = {d: np.zeros(T, bool) for d in (-1, 1)}
+    for t in np.flatnonzero(valid):
+        ahead = w[t + 1 : t + 1 + horizon_steps] - w[t]
+        moved[-1][t], moved[1][t] = bool((ahead < 0).any()), bool((ahead > 0).any())
 
     n_windows = len(WINDOW_YAWS_DEG)
     chance_by_dir = {}

@@ -20,6 +20,7 @@ import logging
 import numpy as np
 
 from avsn.evaluation.gaze import gaze_link
+from avsn.evaluation.metrics import histograms
 from avsn.evaluation.side_by_side import add_arguments, drive_one, side_by_side
 from avsn.limits import MAX_PEDESTRIANS
 
@@ -36,7 +37,7 @@ def run(name: str, policy_kwargs: dict, args, env_kwargs: dict) -> dict:
     rec, _, _ = drive_one(name, policy_kwargs, args, env_kwargs, on_step=keep_pedestrians)
     window = rec["vis_window"].astype(np.int64)
     link = gaze_link(rec["yaw"], rec["x"], rec["y"], np.stack(peds), window, rec["episode"])
-    usage = np.bincount(window, minlength=5) / len(window)
+    usage = histograms(rec)["window_usage"] / len(window)
     row = {"policy": name, **policy_kwargs, "world": args.world, "sim_min": args.minutes, "seed": args.seed}
     row.update(window_share=[round(float(u), 3) for u in usage], pans=int(np.count_nonzero(np.diff(window))))
     row.update(link.as_dict())
