@@ -27,6 +27,13 @@ class Condition:
     policy_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     needs: str = ""  # what is missing when policy is None
+    samples: bool = False  # the policy samples its actions: each run gets its own seeded generator
+
+    def load_kwargs(self, episode_seed: int) -> dict[str, Any]:
+        """The keyword arguments of ``load_policy`` for a run from ``episode_seed``. A sampling
+        policy gets ``seed=episode_seed``: its draws then depend on the run alone, not on what its
+        worker process ran before (torch's global generator)."""
+        return {**self.policy_kwargs, "seed": episode_seed} if self.samples else dict(self.policy_kwargs)
 
     @property
     def slug(self) -> str:
@@ -66,5 +73,6 @@ def get_condition(name: str, checkpoint: str | None = None) -> Condition:
         except Unavailable as e:
             return dataclasses.replace(cond, needs=f"{cond.needs}: {e}")
     if checkpoint is not None and cond.policy is None:
-        cond = dataclasses.replace(cond, policy="dreamer", policy_kwargs={"checkpoint": checkpoint})
+        kwargs = {"checkpoint": checkpoint}
+        cond = dataclasses.replace(cond, policy="dreamer", policy_kwargs=kwargs, samples=True)
     return cond

@@ -63,6 +63,6 @@ def side_by_side(one_policy: Callable[..., dict], args, script: str) -> list[dic
     cond = get_condition("Active Vision", args.checkpoint)
     if cond.policy is None:
         raise SystemExit(f"{script}: no policy to check: {cond.needs}")
-    runs = [(cond.policy, cond.policy_kwargs), (SCRIPTED, {})]
+    runs = [(cond.policy, cond.load_kwargs(args.seed)), (SCRIPTED, {})]
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:  # a core each
         return list(pool.map(one_policy, *zip(*runs, strict=True), [args] * 2, [cond.env_kwargs] * 2))

@@ -154,7 +154,7 @@ def run_unit(unit: Unit, settings: EvalSettings) -> dict[str, Any]:
     t_start = time.perf_counter()
     make_source = EPISODE_SOURCES.load(settings.source, where="source")
     try:
-        policy = load_policy(cond.policy, **cond.policy_kwargs)
+        policy = load_policy(cond.policy, **cond.load_kwargs(unit.episode_seed))
         source = make_source(
             unit.world,
             num_pedestrians=settings.num_pedestrians,

@@ -117,3 +117,30 @@ def test_a_missing_checkpoint_is_a_named_failure_reported_as_missing(tmp_path):
                      source="sim", checkpoints=(("Attention", str(tmp_path / "absent.pt")),))  # fmt: skip
     out = run_unit(plan_units(s)[0][0], s)
     assert out["condition"] == "Attention" and out["error"].startswith("FileNotFoundError")
+
+
+def test_a_learned_conditions_unit_is_the_same_whatever_ran_before_it(tmp_path):
+    """The dreamer policy samples; its draws come from a generator seeded with the unit's episode
+    seed, so a unit does not depend on torch's global generator (what its worker ran before)."""
+    import torch
+
+    from avsn.agent.shipped import shipped_policy
+    from avsn.errors import Unavailable
+
+    try:
+        shipped_policy("Active Vision")
+    except Unavailable:
+        pytest.skip("no Active Vision policy ships")
+    runs = []
+    for i, global_seed in enumerate((1, 2)):
+        s = EvalSettings(str(tmp_path / f"r{i}"), ("Active Vision",), ("inspection",), 0.05, (3,))
+        (unit,), missing = plan_units(s)
+        assert not missing and unit.steps == 30
+        torch.manual_seed(global_seed)  # what an earlier unit in the same worker leaves behind
+        summary = run_unit(unit, s)
+        assert "error" not in summary, summary
+        runs.append(load_records(unit_paths(Path(s.out_dir), unit)[0]))
+    a, b = runs
+    assert set(a) == set(b) and len(np.unique(a["angular_radps"])) > 1  # the policy acted, and varied
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
