@@ -20,15 +20,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from avsn.camera_model import CENTER_WINDOW as CENTER_WINDOW  # re-exported: the codec's users need it
+from avsn.camera_model import WINDOW_YAWS_DEG
+
 SPEEDS_MPS: tuple[float, ...] = (-0.5, 0.0, 0.2, 0.35, 0.7)
 NUM_HEADINGS = 12
 HEADING_OFFSETS_RAD: tuple[float, ...] = tuple(-math.pi + k * math.pi / 6 for k in range(NUM_HEADINGS))
 PAN_LEFT, PAN_HOLD, PAN_RIGHT = 0, 1, 2
 PAN_DELTAS: tuple[int, ...] = (+1, 0, -1)  # window-index change per pan choice
 NUM_PANS = 3
-NUM_WINDOWS = 5
-CENTER_WINDOW = 2
-WINDOW_YAW_DEG: tuple[float, ...] = (-60.0, -30.0, 0.0, 30.0, 60.0)
+NUM_WINDOWS = len(WINDOW_YAWS_DEG)  # the windows and their yaws are the camera model's
 NUM_ACTIONS = len(SPEEDS_MPS) * NUM_HEADINGS * NUM_PANS  # 180
 
 # Heading controller (our choice; the paper is silent): reach a heading offset in about 1 s.

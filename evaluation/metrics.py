@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from avsn.action_codec import WINDOW_YAW_DEG
+from avsn.camera_model import WINDOW_YAWS_DEG
 
 CONTROL_HZ = 10
 BANDS_M = (0.5, 0.8, 1.2)
@@ -113,7 +113,7 @@ def goal_episodes(records: dict) -> list[GoalEpisode]:
 def alignment_errors_deg(records: dict) -> np.ndarray:
     """|bearing of the goal - (robot yaw + window yaw)| per row, degrees in [0, 180]."""
     bearing = np.arctan2(records["goal_y"] - records["y"], records["goal_x"] - records["x"])
-    view = records["yaw"] + np.deg2rad(np.asarray(WINDOW_YAW_DEG))[records["vis_window"].astype(int)]
+    view = records["yaw"] + np.deg2rad(np.asarray(WINDOW_YAWS_DEG))[records["vis_window"].astype(int)]
     err = (bearing - view + np.pi) % (2 * np.pi) - np.pi
     return np.rad2deg(np.abs(err))
 
@@ -121,7 +121,7 @@ def alignment_errors_deg(records: dict) -> np.ndarray:
 def histograms(records: dict) -> dict[str, np.ndarray]:
     events = records["goal_reached"] | records["timed_out"]
     valid = ~events  # at an event row the goal has just changed
-    window = np.bincount(records["vis_window"].astype(int), minlength=len(WINDOW_YAW_DEG))
+    window = np.bincount(records["vis_window"].astype(int), minlength=len(WINDOW_YAWS_DEG))
     align, _ = np.histogram(alignment_errors_deg(records)[valid], bins=ALIGN_BINS, range=(0.0, 180.0))
     return {"window_usage": window, "alignment": align}
 

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from avsn.action_codec import WINDOW_YAW_DEG
+from avsn.camera_model import WINDOW_YAWS_DEG
 
 from .conditions import CONDITIONS, WORLDS
 from .metrics import BANDS_M
@@ -50,7 +50,7 @@ def window_usage(cells, path: Path):
     def draw(ax, r):
         h = np.asarray(r.histograms["window_usage"], float)
         ax.bar(range(len(h)), h / max(h.sum(), 1), color="tab:blue")
-        ax.set_xticks(range(len(h)), [f"{int(y):+d}" for y in WINDOW_YAW_DEG], fontsize=8)
+        ax.set_xticks(range(len(h)), [f"{int(y):+d}" for y in WINDOW_YAWS_DEG], fontsize=8)
         ax.set_xlabel("window yaw (deg)", fontsize=8)
         ax.set_ylabel("fraction of steps", fontsize=8)
 
