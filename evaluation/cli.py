@@ -3,6 +3,7 @@
     avsn-eval run --out runs/eval --conditions "Nav2 (forward)" "Nav2 (w/reverse)" --minutes 30
     avsn-eval report --out runs/eval          # tables + figures from whatever units exist
     avsn-eval run --out runs/eval --backend ray --ray-address auto   # the units as Ray tasks
+    avsn-eval training-figure --point "1e5=runs/tp1" --point "2e5=runs/tp2" --out fig5.png
 
 ``run`` ends with ``report``. Conditions are the paper's names; one without a policy is listed as
 missing in every table. ``--checkpoint "Active Vision=path.pt"`` makes a learned condition runnable.
@@ -165,6 +166,19 @@ def _make_backend(ap: argparse.ArgumentParser, args: argparse.Namespace) -> Unit
         ap.error(str(err))
 
 
+def _training_figure(ap: argparse.ArgumentParser, args) -> int:
+    from .training_figure import TrainingPointError, load_point, parse_point, training_figure
+
+    try:  # every point is read before the figure is written
+        points = [load_point(*parse_point(t), args.condition, tuple(args.worlds)) for t in args.point]
+    except TrainingPointError as err:
+        ap.error(str(err))
+    title = args.title or f"{args.condition}: window usage and goal alignment ({', '.join(args.worlds)})"
+    path = training_figure(points, title, Path(args.out))
+    print(json.dumps({"figure": str(path), "points": {p.label: p.units for p in points}}))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s [eval] %(levelname)s %(message)s")
     ap = HelpParser(prog="avsn-eval", description=__doc__)
@@ -215,7 +229,16 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("report", help="write tables and figures from the stored units")
     p.add_argument("--out", required=True)
     p.add_argument("--goals-per-window", type=int, default=10)
+    f = sub.add_parser("training-figure", help="Figures 5/6: a condition's gaze at points of its training")
+    f.add_argument("--point", action="append", required=True, metavar="LABEL=FOLDER",
+                   help="a training point and its policy's evaluation folder (repeat)")  # fmt: skip
+    f.add_argument("--condition", default="Active Vision", choices=list(CONDITIONS))
+    f.add_argument("--worlds", nargs="+", default=list(WORLDS), choices=WORLDS, help="summed per point")
+    f.add_argument("--title", default=None)
+    f.add_argument("--out", required=True, help="the PNG to write")
     args = ap.parse_args(argv)
+    if args.cmd == "training-figure":
+        return _training_figure(ap, args)
     if args.cmd == "run":
         unknown = [c for c in args.conditions if c not in CONDITIONS]
         if unknown:
