@@ -46,12 +46,28 @@ def _panels(cells, title, draw, path: Path, legend: bool = False) -> Path | None
     return path
 
 
+def draw_window_usage(ax, counts) -> None:
+    """Figure 5/6's top row: the fraction of steps each window was selected (``counts`` [5])."""
+    h = np.asarray(counts, float)
+    ax.bar(range(len(h)), h / max(h.sum(), 1), color="tab:blue")
+    ax.set_xticks(range(len(h)), [f"{int(y):+d}" for y in WINDOW_YAWS_DEG], fontsize=8)
+    ax.set_xlabel("window yaw (deg)", fontsize=8)
+
+
+def draw_alignment(ax, counts) -> None:
+    """Figure 5/6's bottom row: the goal-alignment error over 0-180 deg (``counts`` [36]), with
+    the 30 and 60 deg lines."""
+    h = np.asarray(counts, float)
+    edges = np.linspace(0, 180, len(h) + 1)
+    ax.bar(edges[:-1], h / max(h.sum(), 1), width=np.diff(edges), align="edge", color="tab:green")
+    for x, ls in ((30, "--"), (60, ":")):
+        ax.axvline(x, color="k", ls=ls, lw=1, label=f"{x} deg")
+    ax.set_xlabel("goal alignment error (deg)", fontsize=8)
+
+
 def window_usage(cells, path: Path):
     def draw(ax, r):
-        h = np.asarray(r.histograms["window_usage"], float)
-        ax.bar(range(len(h)), h / max(h.sum(), 1), color="tab:blue")
-        ax.set_xticks(range(len(h)), [f"{int(y):+d}" for y in WINDOW_YAWS_DEG], fontsize=8)
-        ax.set_xlabel("window yaw (deg)", fontsize=8)
+        draw_window_usage(ax, r.histograms["window_usage"])
         ax.set_ylabel("fraction of steps", fontsize=8)
 
     return _panels(cells, "View window usage", draw, path)
@@ -59,12 +75,7 @@ def window_usage(cells, path: Path):
 
 def goal_alignment(cells, path: Path):
     def draw(ax, r):
-        h = np.asarray(r.histograms["alignment"], float)
-        edges = np.linspace(0, 180, len(h) + 1)
-        ax.bar(edges[:-1], h / max(h.sum(), 1), width=np.diff(edges), align="edge", color="tab:green")
-        for x, ls in ((30, "--"), (60, ":")):
-            ax.axvline(x, color="k", ls=ls, lw=1, label=f"{x} deg")
-        ax.set_xlabel("goal alignment error (deg)", fontsize=8)
+        draw_alignment(ax, r.histograms["alignment"])
 
     # two short lines: one long line was clipped in a one-panel figure
     return _panels(cells, "Goal alignment\n(goal bearing vs robot yaw + window yaw)", draw, path, legend=True)

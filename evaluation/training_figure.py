@@ -24,8 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from avsn.camera_model import WINDOW_YAWS_DEG
-
+from .plots import draw_alignment, draw_window_usage
 from .report import collect
 
 
@@ -77,17 +76,9 @@ def training_figure(points: list[PointHistograms], title: str, path: Path) -> Pa
     fig, axes = plt.subplots(2, len(points), figsize=(3.4 * len(points), 5.4), squeeze=False,
                              constrained_layout=True, sharey="row")  # fmt: skip
     for j, p in enumerate(points):
-        top, bottom = axes[0][j], axes[1][j]
-        top.bar(range(len(p.window_usage)), p.window_usage / max(p.window_usage.sum(), 1), color="tab:blue")
-        top.set_xticks(range(len(WINDOW_YAWS_DEG)), [f"{int(y):+d}" for y in WINDOW_YAWS_DEG], fontsize=8)
-        top.set_xlabel("window yaw (deg)", fontsize=8)
-        top.set_title(f"({chr(ord('a') + j)}) {p.label}", fontsize=9)
-        edges = np.linspace(0, 180, len(p.alignment) + 1)
-        bottom.bar(edges[:-1], p.alignment / max(p.alignment.sum(), 1), width=np.diff(edges), align="edge",
-                   color="tab:green")  # fmt: skip
-        for x, ls in ((30, "--"), (60, ":")):
-            bottom.axvline(x, color="k", ls=ls, lw=1, label=f"{x} deg")
-        bottom.set_xlabel("goal alignment error (deg)", fontsize=8)
+        draw_window_usage(axes[0][j], p.window_usage)
+        axes[0][j].set_title(f"({chr(ord('a') + j)}) {p.label}", fontsize=9)
+        draw_alignment(axes[1][j], p.alignment)
     axes[0][0].set_ylabel("fraction of steps", fontsize=8)
     axes[1][0].set_ylabel("fraction of valid steps", fontsize=8)
     axes[1][0].legend(fontsize=7)
