@@ -24,6 +24,7 @@ from avsn.registry import EPISODE_SOURCES
 
 from .backends import BACKENDS, UnitBackend
 from .conditions import CONDITIONS, WORLDS
+from .paper import paper_comparison
 from .report import collect, comparisons
 from .runner import EvalSettings, run
 from .tables import COLLISION_NOTE, superset_table, table1, table2, write_csv
@@ -45,6 +46,9 @@ def write_report(out_dir: Path, goals_per_window: int = 10) -> Path:
     comps = comparisons(cells, worlds)
     t2, rows2 = table2(comps, worlds)
     ts, rows_s = superset_table(cells, worlds)
+    (out_dir / "paper_comparison.md").write_text(
+        paper_comparison(manifest, cells, comps, goals_per_window, out_dir.name)
+    )
     write_csv(out_dir / "table1.csv", rows1)
     write_csv(out_dir / "table2.csv", rows2)
     write_csv(out_dir / "metrics.csv", rows_s)

@@ -51,3 +51,8 @@ def test_report_with_all_six_conditions(tmp_path):
     others = [n for n in CONDITIONS if n != "Active Vision"]
     for other in others:
         assert f"Active Vision vs {other} |" in table2, other
+    paper = (tmp_path / "paper_comparison.md").read_text()
+    claims = paper.split("## The paper's claims here")[1]
+    assert "missing condition" not in paper and "not judged" not in claims.split("| World |")[1]
+    rows = [ln for ln in paper.split("## Table 2")[0].splitlines() if ln.startswith("| ") and "(" in ln]
+    assert len(rows) == 18 and not any("| - (" in r for r in rows)  # every cell: ours (the paper's)
