@@ -12,8 +12,10 @@ missing in every table. ``--checkpoint "Active Vision=path.pt"`` makes a learned
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import signal
 import sys
 from pathlib import Path
 
@@ -30,6 +32,26 @@ from .runner import EvalSettings, run
 from .tables import COLLISION_NOTE, superset_table, table1, table2, write_csv
 
 log = logging.getLogger("avsn.evaluation")
+
+
+class EvaluationStopped(Exception):
+    """SIGINT or SIGTERM arrived while units were running (the signal's name is the message)."""
+
+
+@contextlib.contextmanager
+def _stop_on_signals():
+    """SIGINT and SIGTERM raise :class:`EvaluationStopped` in the parent, so that the backend's
+    ``with`` blocks run: the local pool terminates its workers instead of leaving them orphaned."""
+
+    def handle(signum, _frame):
+        raise EvaluationStopped(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, handle) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def write_report(out_dir: Path, goals_per_window: int = 10) -> Path:
@@ -255,7 +277,19 @@ def main(argv: list[str] | None = None) -> int:
             density_scale=args.density_scale, checkpoints=_parse_checkpoints(args.checkpoint),
         )  # fmt: skip
         backend = _make_backend(ap, args)
-        results = run(settings, progress=not args.no_progress, backend=backend)
+        try:
+            with _stop_on_signals():
+                results = run(settings, progress=not args.no_progress, backend=backend)
+        except EvaluationStopped as stop:
+            stored = len(list((Path(args.out) / "units").glob("*.npz")))
+            log.info(
+                "stopped by %s: %d units are stored in %s (those in flight are lost); "
+                "rerun the same command to resume",
+                stop,
+                stored,
+                args.out,
+            )
+            return 0
         if results:
             thr = [s["sim_min_per_wall_min"] for s in results]
             log.info(

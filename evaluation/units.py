@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -97,6 +98,8 @@ _progress: Any = None
 def _init_worker(progress_queue) -> None:
     global _progress
     _progress = progress_queue
+    # Ctrl-C reaches the whole process group: the parent alone handles it (it terminates the pool)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s [eval-worker] %(levelname)s %(message)s")
 

@@ -79,6 +79,41 @@ def test_runner_resumes_after_being_killed(tmp_path):
         assert (out / png).stat().st_size > 1000
 
 
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_sigterm_stops_the_run_and_its_workers(tmp_path):
+    # SIGTERM to the parent alone (as a scheduler or `kill PID` sends it): it must not leave its
+    # pool workers running on as orphans; it says where it stopped, and a rerun resumes
+    out = tmp_path / "eval"
+    args = [a if a != "0.8" else "3.0" for a in ARGS]  # 15 units: far more than run before the signal
+    cmd = [sys.executable, "-m", "avsn.evaluation.cli", "run", "--out", str(out), *args]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and not list((out / "units").glob("*.json")):
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        text, _ = proc.communicate(timeout=30)
+        deadline = time.monotonic() + 10
+        while _group_alive(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        orphans = _group_alive(proc.pid)
+    finally:
+        if _group_alive(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, text
+    assert "stopped by SIGTERM" in text and "rerun the same command to resume" in text
+    assert not orphans, "a worker of the stopped run is still running"
+    assert 1 <= len(list((out / "units").glob("*.npz"))) < 15
+
+
 def test_unknown_condition_is_refused(capsys):
     with pytest.raises(SystemExit):
         main(["run", "--out", "unused", "--conditions", "Nav3"])
