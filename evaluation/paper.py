@@ -219,13 +219,16 @@ def paper_comparison(manifest: dict, cells, comps, goals_per_window: int, title:
     done = sum(r.units_done for r in cells.values())
     planned = sum(r.units_planned for r in cells.values())
     evaluated = [c for c in CONDITIONS if any(cells.get((c, w)) and cells[(c, w)].units_done for w in worlds)]
+    missing = [c for c in CONDITIONS if c in manifest.get("missing_conditions", {})]
     claims = verdicts(cells, comps, worlds)
     tally = {o: sum(v.outcome is o for v in claims) for o in Outcome}
     lines = [
         f"# Our evaluation beside the paper ({title})",
         "",
         f"{done} of {planned} units done, {manifest['settings']['minutes']:g} sim minutes planned per cell; "
-        f"conditions evaluated: {', '.join(evaluated) or 'none'}. Each cell: ours (the paper's).",
+        f"conditions evaluated: {', '.join(evaluated) or 'none'}"
+        + (f"; missing: {', '.join(missing)}" if missing else "")
+        + ". Each cell: ours (the paper's).",
         "Our counts are 1 Hz samples of the rover's closest pedestrian distance in pybullet; the paper's "
         "are time steps in Gazebo.",
         "",
