@@ -5,7 +5,8 @@
 
 Latency is wall time of one heatmap (``HeatmapPredictor.predict`` on uint8 inputs, so it includes
 the input normalization) with ``torch.set_num_threads(1)``, after warm-up runs; the figures are
-median and 90th percentile over ``--runs``. The machine is shared, so a reference matmul's speed is
+median and 90th percentile over ``--runs``; the frame encoders (all T frames) and the
+self-attention block are also timed alone (medians). The machine is shared, so a reference matmul's speed is
 measured in the same run and printed beside them.
 """
 
@@ -50,11 +51,37 @@ def latency_ms(predictor: HeatmapPredictor, runs: int, warmup: int = 3) -> list[
     return times
 
 
+def median_ms(fn, runs: int, warmup: int = 2) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t) * 1000)
+    return float(np.median(times))
+
+
+@torch.no_grad()
+def parts_ms(model: AttentionNet, runs: int) -> dict[str, float]:
+    """Median ms of the two frame encoders over the T frames, and of the self-attention block on
+    the T*R*R tokens (its cost grows with the square of the tokens: every score is one exp)."""
+    cfg = model.cfg
+    rgb = torch.rand(cfg.frames, 3, cfg.frame_px, cfg.frame_px)
+    mask = (torch.rand(cfg.frames, 1, cfg.frame_px, cfg.frame_px) < 0.05).float()
+    tokens = torch.randn(1, cfg.tokens, cfg.dim)
+    return {
+        "encoders_ms": round(median_ms(lambda: (model.rgb_enc(rgb), model.mask_enc(mask)), runs), 1),
+        "attention_block_ms": round(median_ms(lambda: model.block(tokens), runs), 1),
+    }
+
+
 def bench_preset(name: str, runs: int) -> dict:
     torch.manual_seed(0)
     cfg = make_config(name)
     model = AttentionNet(cfg).eval()
     times = latency_ms(HeatmapPredictor(model, name), runs, warmup=1 if name == "paper" else 3)
+    parts = parts_ms(model, max(runs // 3, 2))
     return {
         "preset": name,
         "bottleneck_px": cfg.bottleneck_px,
@@ -66,6 +93,7 @@ def bench_preset(name: str, runs: int) -> dict:
         "latency_ms_median": round(float(np.median(times)), 1),
         "latency_ms_p90": round(float(np.percentile(times, 90)), 1),
         "latency_ms_min": round(float(np.min(times)), 1),
+        **parts,
     }
 
 
@@ -82,12 +110,16 @@ def main(argv: list[str] | None = None) -> int:
     rows = [bench_preset(n, max(args.runs // 5, 2) if n == "paper" else args.runs) for n in args.presets]
     ref_after = reference_gflops()
     print(f"reference 512x512 matmul on 1 thread: {ref:.1f} GFLOP/s before, {ref_after:.1f} after")
-    print("| preset | bottleneck | tokens | D | parameters | GFLOPs | latency median (ms) | p90 (ms) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| preset | bottleneck | tokens | D | parameters | GFLOPs | latency median (ms) | p90 (ms) "
+        "| of which encoders (ms) | attention block (ms) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['preset']} | {r['bottleneck_px']}x{r['bottleneck_px']} | {r['tokens']} | {r['dim']} | "
-            f"{r['parameters']:,} | {r['gflops']} | {r['latency_ms_median']} | {r['latency_ms_p90']} |"
+            f"{r['parameters']:,} | {r['gflops']} | {r['latency_ms_median']} | {r['latency_ms_p90']} "
+            f"| {r['encoders_ms']} | {r['attention_block_ms']} |"
         )
     if args.json:
         out = {
