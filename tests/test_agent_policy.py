@@ -150,3 +150,25 @@ def test_dreamer_without_a_checkpoint_names_how_to_get_one():
                 obs, _, _, _, info = env.step(cmd.action_index)
         finally:
             env.close()
+
+
+def test_the_shipped_yolo_depth_policy_drives_its_condition():
+    # the YOLO+Depth ablation ships beside Active Vision: found by condition name, it drives the
+    # environment of its condition (no heat) to valid commands
+    from avsn.agent.shipped import shipped_policy
+    from avsn.envs.env import AVSNEnv
+
+    path = shipped_policy("YOLO+Depth")
+    pol = load_policy("dreamer", checkpoint=str(path), seed=0)
+    assert pol.meta is not None and pol.meta["stage"] == "construction"
+    env = AVSNEnv("construction", heat="none")
+    try:
+        obs, info = env.reset(seed=5)
+        pol.reset()
+        for _ in range(5):
+            cmd = pol.act(policy_inputs(obs, info))
+            assert 0 <= cmd.action_index < codec.NUM_ACTIONS
+            assert cmd == Command.from_action(cmd.action_index, int(obs["vis_window"]))
+            obs, _, _, _, info = env.step(cmd.action_index)
+    finally:
+        env.close()
