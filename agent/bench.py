@@ -28,6 +28,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from avsn.timing import timed_runs
+
 from .dreamer import Dreamer
 from .dreamer_config import make_config
 from .spaces import obs_spec
@@ -76,14 +78,7 @@ def random_batch(spec, num_actions: int, b: int, t: int, seed: int = 0) -> dict[
 
 
 def _median_time(fn, repeats: int, warmup: int) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(timed_runs(fn, repeats, warmup))
 
 
 def bench_train(space, num_actions, preset, b, t, repeats, warmup, overrides=()) -> dict:

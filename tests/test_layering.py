@@ -3,7 +3,7 @@
 Every module's imports are read with ``ast`` (function-level imports included, since a lazy import
 still ties two parts together). A module may import its own part and any layer below it:
 
-    0 bottom       avsn.<module>: config, registry, checkpoint, atomic, camera_model, action_codec,
+    0 bottom       avsn.<module>: config, registry, checkpoint, atomic, timing, camera_model, action_codec,
                    command, limits, errors (imports no part)
     1 runtime      avsn.runtime (no torch, no pybullet)
     2 parts        avsn.sim, avsn.perception, avsn.agent (never each other)

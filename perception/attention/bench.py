@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from avsn.timing import timed_runs
+
 from .inference import HeatmapPredictor
 from .net import AttentionNet, count_parameters, estimate_flops, make_config, presets
 
@@ -41,25 +43,11 @@ def latency_ms(predictor: HeatmapPredictor, runs: int, warmup: int = 3) -> list[
     rgb = rng.integers(0, 256, (cfg.frames, cfg.frame_px, cfg.frame_px, 3), dtype=np.uint8)
     mask = np.zeros((cfg.frames, cfg.frame_px, cfg.frame_px), np.uint8)
     mask[:, 100:180, 140:170] = 1
-    for _ in range(warmup):
-        predictor.predict(rgb, mask)
-    times = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        predictor.predict(rgb, mask)
-        times.append((time.perf_counter() - t) * 1000)
-    return times
+    return [1000 * s for s in timed_runs(lambda: predictor.predict(rgb, mask), runs, warmup)]
 
 
 def median_ms(fn, runs: int, warmup: int = 2) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t) * 1000)
-    return float(np.median(times))
+    return 1000 * float(np.median(timed_runs(fn, runs, warmup)))
 
 
 @torch.no_grad()
