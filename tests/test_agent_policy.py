@@ -152,16 +152,20 @@ def test_dreamer_without_a_checkpoint_names_how_to_get_one():
             env.close()
 
 
-def test_the_shipped_yolo_depth_policy_drives_its_condition():
-    # the YOLO+Depth ablation ships beside Active Vision: found by condition name, it drives the
-    # environment of its condition (no heat) to valid commands
+@pytest.mark.parametrize(
+    "condition, env_kwargs",
+    [("YOLO+Depth", {"heat": "none"}), ("No Social Nav", {"heat": "attention", "social_reward": False})],
+)
+def test_a_shipped_ablation_policy_drives_its_condition(condition, env_kwargs):
+    # the trained ablations ship beside Active Vision: found by condition name, each drives the
+    # environment of its condition to valid commands, from the end of the curriculum
     from avsn.agent.shipped import shipped_policy
     from avsn.envs.env import AVSNEnv
 
-    path = shipped_policy("YOLO+Depth")
+    path = shipped_policy(condition)
     pol = load_policy("dreamer", checkpoint=str(path), seed=0)
     assert pol.meta is not None and pol.meta["stage"] == "construction"
-    env = AVSNEnv("construction", heat="none")
+    env = AVSNEnv("construction", **env_kwargs)
     try:
         obs, info = env.reset(seed=5)
         pol.reset()
