@@ -86,9 +86,10 @@ class Verdict:
 
 
 def _value(cells: dict[tuple[str, str], CellResult], cond: str, world: str, key: str) -> float | None:
-    """A Table 1 value of ours; None when the cell has no data or the value is undefined (0 / 0)."""
+    """A Table 1 value of ours; None when the cell has no data, is partial (counts over fewer sim
+    minutes than the other cells' do not compare with theirs) or the value is undefined (0 / 0)."""
     r = cells.get((cond, world))
-    if r is None or not r.units_done or not r.metrics:
+    if r is None or not r.units_done or r.units_done < r.units_planned or not r.metrics:
         return None
     v = float(r.metrics[key])
     return None if math.isnan(v) else v

@@ -97,3 +97,17 @@ def test_a_table2_row_agrees_when_it_finds_what_the_paper_found():
     missing = Comparison(*att, missing="missing condition Attention")
     v = agrees_with_paper("island", missing)
     assert v.outcome is Outcome.NOT_JUDGED and v.evidence == "missing condition Attention"
+
+
+def test_a_partial_cell_is_not_compared_with_complete_ones():
+    # 30 of 90 sim minutes have fewer encounters because they are shorter: not evidence either way
+    cells = _cells({"Active Vision": 45, "No Social Nav": 0})
+    cells[("No Social Nav", "island")] = CellResult(
+        "No Social Nav", "island", 3, 9, {"lt_0.5": 0}, np.zeros(0), {}, np.zeros(0), [], []
+    )
+    v = fewer_than(cells, "island", [("Active Vision", "No Social Nav")], "lt_0.5", "c")
+    assert v.outcome is Outcome.NOT_JUDGED and "not evaluated: Active Vision vs No Social Nav" in v.evidence
+    cells[("No Social Nav", "island")].units_done = 9
+    assert fewer_than(cells, "island", [("Active Vision", "No Social Nav")], "lt_0.5", "c").outcome is (
+        Outcome.FAILS
+    )
