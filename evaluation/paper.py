@@ -85,14 +85,23 @@ class Verdict:
     evidence: str
 
 
-def _value(cells: dict[tuple[str, str], CellResult], cond: str, world: str, key: str) -> float | None:
-    """A Table 1 value of ours; None when the cell has no data, is partial (counts over fewer sim
-    minutes than the other cells' do not compare with theirs) or the value is undefined (0 / 0)."""
+@dataclasses.dataclass(frozen=True)
+class NoValue:
+    """Why a cell gives no Table 1 value to judge a claim with: ``not run``, ``partial 3/9`` (counts
+    over fewer sim minutes than the other cells' do not compare with theirs) or ``undefined (0/0)``."""
+
+    why: str
+
+
+def _value(cells: dict[tuple[str, str], CellResult], cond: str, world: str, key: str) -> float | NoValue:
+    """A Table 1 value of ours, or why there is none."""
     r = cells.get((cond, world))
-    if r is None or not r.units_done or r.units_done < r.units_planned or not r.metrics:
-        return None
+    if r is None or not r.units_done or not r.metrics:
+        return NoValue("not run")
+    if r.units_done < r.units_planned:
+        return NoValue(f"partial {r.units_done}/{r.units_planned}")
     v = float(r.metrics[key])
-    return None if math.isnan(v) else v
+    return NoValue("undefined (0/0)") if math.isnan(v) else v
 
 
 def _label(cond: str) -> str:
@@ -102,15 +111,15 @@ def _label(cond: str) -> str:
 def best_of_all(cells, world: str, key: str, lower: bool, claim: str) -> Verdict:
     """Claim: "Active Vision has the lowest (``lower``) or highest ``key`` of the six conditions"."""
     values = {c: _value(cells, c, world, key) for c in CONDITIONS}
-    seen = {c: v for c, v in values.items() if v is not None}
+    seen = {c: v for c, v in values.items() if not isinstance(v, NoValue)}
     evidence = ", ".join(f"{_label(c)} {fmt(v)}" for c, v in seen.items()) or "no data"
-    av = seen.get("Active Vision")
-    if av is None:
-        return Verdict(claim, world, Outcome.NOT_JUDGED, f"no Active Vision value; {evidence}")
+    av = values["Active Vision"]
+    if isinstance(av, NoValue):
+        return Verdict(claim, world, Outcome.NOT_JUDGED, f"no Active Vision value ({av.why}); {evidence}")
     beaten = [c for c, v in seen.items() if c != "Active Vision" and (v <= av if lower else v >= av)]
     if beaten:
         return Verdict(claim, world, Outcome.FAILS, evidence)
-    absent = [_label(c) for c in CONDITIONS if c not in seen]
+    absent = [f"{_label(c)} ({v.why})" for c, v in values.items() if isinstance(v, NoValue)]
     if absent:
         return Verdict(claim, world, Outcome.NOT_JUDGED, f"{evidence}; no value for {', '.join(absent)}")
     return Verdict(claim, world, Outcome.HOLDS, evidence)
@@ -121,8 +130,9 @@ def fewer_than(cells, world: str, pairs, key: str, claim: str) -> Verdict:
     shown, absent, failed = [], [], False
     for a, b in pairs:
         va, vb = _value(cells, a, world, key), _value(cells, b, world, key)
-        if va is None or vb is None:
-            absent.append(f"{_label(a)} vs {_label(b)}")
+        why = [f"{_label(c)} {v.why}" for c, v in ((a, va), (b, vb)) if isinstance(v, NoValue)]
+        if why:
+            absent.append(f"{_label(a)} vs {_label(b)} ({', '.join(why)})")
             continue
         shown.append(f"{_label(a)} {fmt(va)} vs {_label(b)} {fmt(vb)}")
         failed |= not va < vb

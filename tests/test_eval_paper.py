@@ -65,7 +65,7 @@ def test_highest_ratio_ignores_undefined_values():
     # 0 goals over 0 encounters is undefined (nan): that condition is not evaluated for this claim
     vals = {"Nav2 (forward)": float("nan"), "Active Vision": 2.0}
     v = best_of_all(_cells(vals, "goals_per_lt_0.5"), "island", "goals_per_lt_0.5", False, "most")
-    assert v.outcome is Outcome.NOT_JUDGED and "Nav2 (forward)" in v.evidence.split("no value for")[1]
+    assert v.outcome is Outcome.NOT_JUDGED and "Nav2 (forward) (undefined (0/0))" in v.evidence
     vals["Nav2 (w/reverse)"] = 2.5
     v = best_of_all(_cells(vals, "goals_per_lt_0.5"), "island", "goals_per_lt_0.5", False, "most")
     assert v.outcome is Outcome.FAILS
@@ -106,7 +106,8 @@ def test_a_partial_cell_is_not_compared_with_complete_ones():
         "No Social Nav", "island", 3, 9, {"lt_0.5": 0}, np.zeros(0), {}, np.zeros(0), [], []
     )
     v = fewer_than(cells, "island", [("Active Vision", "No Social Nav")], "lt_0.5", "c")
-    assert v.outcome is Outcome.NOT_JUDGED and "not evaluated: Active Vision vs No Social Nav" in v.evidence
+    assert v.outcome is Outcome.NOT_JUDGED
+    assert "not evaluated: Active Vision vs No Social Nav (No Social Nav partial 3/9)" in v.evidence
     cells[("No Social Nav", "island")].units_done = 9
     assert fewer_than(cells, "island", [("Active Vision", "No Social Nav")], "lt_0.5", "c").outcome is (
         Outcome.FAILS
