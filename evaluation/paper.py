@@ -100,8 +100,8 @@ def _value(cells: dict[tuple[str, str], CellResult], cond: str, world: str, key:
         return NoValue("not run")
     if r.units_done < r.units_planned:
         return NoValue(f"partial {r.units_done}/{r.units_planned}")
-    v = float(r.metrics[key])
-    return NoValue("undefined (0/0)") if math.isnan(v) else v
+    v = r.metrics[key]  # a count stays an int, so the evidence prints "3", not "3.00"
+    return NoValue("undefined (0/0)") if isinstance(v, float) and math.isnan(v) else v
 
 
 def _label(cond: str) -> str:
