@@ -19,7 +19,7 @@ import math
 from .conditions import CONDITIONS, TABLE_LABELS, WORLDS
 from .report import CellResult
 from .stats import ALPHA, Comparison
-from .tables import TABLE1_COLUMNS, TABLE1_KEYS, fmt
+from .tables import TABLE1_COLUMNS, TABLE1_KEYS, cell_status, fmt
 
 # (world, condition) -> Table 1's row: <0.5m, <0.8m, <1.2m, Goals, Goals per <0.5m, Goals per all <0.8m
 PAPER_TABLE1: dict[tuple[str, str], tuple[float, ...]] = {
@@ -96,9 +96,10 @@ class NoValue:
 def _value(cells: dict[tuple[str, str], CellResult], cond: str, world: str, key: str) -> float | NoValue:
     """A Table 1 value of ours, or why there is none."""
     r = cells.get((cond, world))
-    if r is None or not r.units_done or not r.metrics:
+    status = cell_status(r)
+    if status == "not run" or not r.metrics:
         return NoValue("not run")
-    if r.units_done < r.units_planned:
+    if status == "partial":
         return NoValue(f"partial {r.units_done}/{r.units_planned}")
     v = r.metrics[key]  # a count stays an int, so the evidence prints "3", not "3.00"
     return NoValue("undefined (0/0)") if isinstance(v, float) and math.isnan(v) else v

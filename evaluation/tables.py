@@ -36,12 +36,15 @@ def fmt(v, digits: int = 2) -> str:
     return str(v)
 
 
-def _status(r: CellResult | None, missing: dict[str, str], cond: str) -> str:
-    if cond in missing:
-        return "missing"
+def cell_status(r: CellResult | None) -> str:
+    """``not run``, ``partial`` (fewer units done than planned) or ``complete``."""
     if r is None or r.units_done == 0:
         return "not run"
     return "partial" if r.units_done < r.units_planned else "complete"
+
+
+def _status(r: CellResult | None, missing: dict[str, str], cond: str) -> str:
+    return "missing" if cond in missing else cell_status(r)
 
 
 COLLISION_NOTE = (
