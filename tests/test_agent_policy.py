@@ -154,7 +154,11 @@ def test_dreamer_without_a_checkpoint_names_how_to_get_one():
 
 @pytest.mark.parametrize(
     "condition, env_kwargs",
-    [("YOLO+Depth", {"heat": "none"}), ("No Social Nav", {"heat": "attention", "social_reward": False})],
+    [
+        ("YOLO+Depth", {"heat": "none"}),
+        ("No Social Nav", {"heat": "attention", "social_reward": False}),
+        ("Attention", {"heat": "attention", "fixed_gaze": True}),
+    ],
 )
 def test_a_shipped_ablation_policy_drives_its_condition(condition, env_kwargs):
     # the trained ablations ship beside Active Vision: found by condition name, each drives the
@@ -172,7 +176,12 @@ def test_a_shipped_ablation_policy_drives_its_condition(condition, env_kwargs):
         for _ in range(5):
             cmd = pol.act(policy_inputs(obs, info))
             assert 0 <= cmd.action_index < codec.NUM_ACTIONS
-            assert cmd == Command.from_action(cmd.action_index, int(obs["vis_window"]))
-            obs, _, _, _, info = env.step(cmd.action_index)
+            meant = Command.from_action(cmd.action_index, int(obs["vis_window"]))
+            if env_kwargs.get("fixed_gaze"):  # a pan moves only the policy's own idea of the window
+                assert (cmd.linear_mps, cmd.angular_radps) == (meant.linear_mps, meant.angular_radps)
+            else:
+                assert cmd == meant
+            obs, _, _, _, info = env.step_command(cmd)
+            assert env_kwargs.get("fixed_gaze") is None or int(obs["vis_window"]) == codec.CENTER_WINDOW
     finally:
         env.close()

@@ -25,7 +25,11 @@ ARGS = ["--conditions", "Nav2 (forward)", "Active Vision", "--worlds", "island",
         "--checkpoint", "Active Vision=/nonexistent/active_vision.pt"]  # fmt: skip
 
 
-def test_plan_names_units_and_reports_missing_conditions(tmp_path):
+def test_plan_names_units_and_reports_missing_conditions(tmp_path, monkeypatch):
+    from avsn.agent import shipped
+
+    # a package without the Attention file (every learned condition ships now): the plan says so
+    monkeypatch.setitem(shipped.SHIPPED, "Attention", ("absent.pt", "configs/curriculum_attention.yaml"))
     s = EvalSettings(str(tmp_path), ("Nav2 (forward)", "Attention"), ("island", "inspection"), 25.0, (0, 1))
     units, missing = plan_units(s)
     assert len(units) == 2 * 2 * 3  # worlds x seeds x segments (10 + 10 + 5 minutes)
