@@ -167,6 +167,7 @@ def test_a_shipped_ablation_policy_drives_its_condition(condition, env_kwargs):
     from avsn.envs.env import AVSNEnv
 
     path = shipped_policy(condition)
+    fixed_gaze = env_kwargs.get("fixed_gaze", False)
     pol = load_policy("dreamer", checkpoint=str(path), seed=0)
     assert pol.meta is not None and pol.meta["stage"] == "construction"
     env = AVSNEnv("construction", **env_kwargs)
@@ -177,11 +178,11 @@ def test_a_shipped_ablation_policy_drives_its_condition(condition, env_kwargs):
             cmd = pol.act(policy_inputs(obs, info))
             assert 0 <= cmd.action_index < codec.NUM_ACTIONS
             meant = Command.from_action(cmd.action_index, int(obs["vis_window"]))
-            if env_kwargs.get("fixed_gaze"):  # a pan moves only the policy's own idea of the window
+            if fixed_gaze:  # a pan moves only the policy's own idea of the window
                 assert (cmd.linear_mps, cmd.angular_radps) == (meant.linear_mps, meant.angular_radps)
             else:
                 assert cmd == meant
             obs, _, _, _, info = env.step_command(cmd)
-            assert env_kwargs.get("fixed_gaze") is None or int(obs["vis_window"]) == codec.CENTER_WINDOW
+            assert not fixed_gaze or int(obs["vis_window"]) == codec.CENTER_WINDOW
     finally:
         env.close()
