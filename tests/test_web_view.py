@@ -91,10 +91,12 @@ def test_page_loads_and_images_update_in_chromium(web_run, tmp_path):
             "['fisheye','map','window','fused0','fused1','fused2'].map(k => document.getElementById(k).src)"
         )
         first, n1 = browser.evaluate(srcs), browser.evaluate("window.avsnUpdates")
-        # every image decoded by the browser (naturalWidth > 0), not just a src string
-        widths = browser.evaluate(
-            "['fisheye','map','window','fused0'].map(k => document.getElementById(k).naturalWidth)"
-        )
+        # every image decoded by the browser (its natural size), not just a src string; the page
+        # swaps a frame in only once decoded, so a shown image never goes back to 0 x 0
+        sizes = "['fisheye','map','window','fused0'].map(k => document.getElementById(k).naturalWidth)"
+        deadline = time.monotonic() + 20
+        while (widths := browser.evaluate(sizes)) != [320, 360, 160, 192] and time.monotonic() < deadline:
+            time.sleep(0.2)
         assert widths == [320, 360, 160, 192]
         # the images change as the run goes on (a few seconds; longer when the machine is loaded)
         deadline = time.monotonic() + 20

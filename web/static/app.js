@@ -3,9 +3,32 @@
 window.avsnUpdates = 0;  // updates received (the browser test reads it)
 const IMAGES = ["fisheye", "map", "window", "fused0", "fused1", "fused2", "heatmap"];
 
+// Each frame is decoded off-screen and swapped in whole, so a busy browser shows the last decoded
+// frame instead of a blank one; while a decode runs, only the newest frame waits behind it.
+const waiting = {};  // key -> newest data URL not yet decoded
+const decoding = {};  // key -> true while a decode runs
+
+function swapIn(key, url) {
+  waiting[key] = url;
+  if (decoding[key]) return;
+  decoding[key] = true;
+  delete waiting[key];
+  const next = new Image();
+  next.id = key;
+  next.alt = document.getElementById(key).alt;
+  next.src = url;
+  next.decode()
+    .then(() => document.getElementById(key).replaceWith(next))
+    .catch((err) => console.warn("frame for " + key + " did not decode:", err))
+    .finally(() => {
+      decoding[key] = false;
+      if (waiting[key]) swapIn(key, waiting[key]);
+    });
+}
+
 function show(u) {
   for (const key of IMAGES) {
-    if (u.images[key]) document.getElementById(key).src = "data:image/jpeg;base64," + u.images[key];
+    if (u.images[key]) swapIn(key, "data:image/jpeg;base64," + u.images[key]);
   }
   document.getElementById("sel").textContent = u.selected_window;
   document.getElementById("run").textContent = "run " + u.run_id + " (" + u.clock + ")";
