@@ -34,8 +34,9 @@ class DreamerPolicy(Policy):
         model: Dreamer | None = None,
         greedy: bool = False,
         seed: int | None = None,
+        fixed_gaze: bool = False,
     ):
-        super().__init__()
+        super().__init__(fixed_gaze)
         if model is None:
             # no checkpoint: the shipped Active Vision policy (Unavailable while none ships)
             model, self.meta = load_policy_file(checkpoint if checkpoint is not None else shipped_policy())

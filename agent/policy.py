@@ -36,8 +36,11 @@ class Policy(abc.ABC):
     name: str = "policy"
     inputs: tuple[str, ...] = ()
 
-    def __init__(self):
+    def __init__(self, fixed_gaze: bool = False):
         self.vis_window = codec.CENTER_WINDOW
+        # the Attention ablation's gaze (paper 4): the center window whatever the pan branch says,
+        # so that a run outside the environment (the runtime's rl role) holds it there too
+        self.fixed_gaze = bool(fixed_gaze)
 
     def reset(self) -> None:
         """Start of an episode: forget recurrent state; the view returns to the center window."""
@@ -47,6 +50,9 @@ class Policy(abc.ABC):
     def act(self, inputs: Mapping[str, Any]) -> Command: ...
 
     def _command(self, index: int) -> Command:
+        if self.fixed_gaze:
+            act = codec.decode(index)
+            return Command(act.index, act.linear_mps, act.angular_radps, codec.CENTER_WINDOW, 0)
         cmd = Command.from_action(index, self.vis_window)
         self.vis_window = cmd.vis_window
         return cmd

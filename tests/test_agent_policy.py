@@ -9,7 +9,7 @@ from avsn import action_codec as codec
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.dreamer_policy import DreamerPolicy
-from avsn.agent.policy import PolicyNotFound, available_policies, load_policy
+from avsn.agent.policy import Policy, PolicyNotFound, available_policies, load_policy
 from avsn.agent.spaces import obs_spec
 from avsn.agent.weights import export_policy
 from avsn.command import Command, policy_inputs
@@ -33,6 +33,23 @@ def test_random_policy_covers_the_180_actions_and_keeps_vis_window_in_range():
         assert cmd.vis_window - window == cmd.pan  # pan is the change actually applied
         window = cmd.vis_window
     assert seen == set(range(180))
+
+
+class _AlwaysLeft(Policy):
+    """Full speed straight ahead, panning left at every step."""
+
+    def act(self, inputs):
+        return self._command(codec.encode(4, 6, codec.PAN_LEFT))
+
+
+def test_a_fixed_gaze_policy_keeps_the_center_window_and_the_motion():
+    # the Attention ablation outside the environment (the runtime's rl role): a pan does nothing
+    free, fixed = _AlwaysLeft(), _AlwaysLeft(fixed_gaze=True)
+    assert [free.act({}).vis_window for _ in range(3)] == [3, 4, 4]  # center 2, left to the clip at 4
+    for _ in range(3):
+        cmd = fixed.act({})
+        assert (cmd.linear_mps, cmd.angular_radps, cmd.vis_window, cmd.pan) == (0.7, 0.0, 2, 0)
+    assert fixed.vis_window == codec.CENTER_WINDOW
 
 
 def test_command_from_action_decodes_through_the_codec():
@@ -168,7 +185,7 @@ def test_a_shipped_ablation_policy_drives_its_condition(condition, env_kwargs):
 
     path = shipped_policy(condition)
     fixed_gaze = env_kwargs.get("fixed_gaze", False)
-    pol = load_policy("dreamer", checkpoint=str(path), seed=0)
+    pol = load_policy("dreamer", checkpoint=str(path), seed=0, fixed_gaze=fixed_gaze)
     assert pol.meta is not None and pol.meta["stage"] == "construction"
     env = AVSNEnv("construction", **env_kwargs)
     try:
@@ -178,8 +195,9 @@ def test_a_shipped_ablation_policy_drives_its_condition(condition, env_kwargs):
             cmd = pol.act(policy_inputs(obs, info))
             assert 0 <= cmd.action_index < codec.NUM_ACTIONS
             meant = Command.from_action(cmd.action_index, int(obs["vis_window"]))
-            if fixed_gaze:  # a pan moves only the policy's own idea of the window
+            if fixed_gaze:  # speed and heading are the action's; the gaze stays at the center
                 assert (cmd.linear_mps, cmd.angular_radps) == (meant.linear_mps, meant.angular_radps)
+                assert (cmd.vis_window, cmd.pan) == (codec.CENTER_WINDOW, 0)
             else:
                 assert cmd == meant
             obs, _, _, _, info = env.step_command(cmd)

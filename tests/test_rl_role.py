@@ -252,3 +252,29 @@ def test_rl_runs_a_learned_policy_on_its_own_torch_threads():
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_rl_holds_the_center_window_for_a_fixed_gaze_policy():
+    # the Attention ablation in the runtime: the shipped policy still picks pans, the role's
+    # commands keep the gaze at the center as the ablation's environment does
+    from avsn.agent.shipped import shipped_policy
+
+    ctx = RoleContext(
+        "unit", RoleConfig(name="rl", kind="rl"), 0, load_layout(), "realtime", logging.getLogger("rl")
+    )
+    params = {"checkpoint": str(shipped_policy("Attention")), "seed": 0}
+    free = RLRole(ctx, RLRole.Params(policy="dreamer", policy_params=params))
+    fixed = RLRole(ctx, RLRole.Params(policy="dreamer", policy_params={**params, "fixed_gaze": True}))
+
+    def drive(role: RLRole) -> list[dict]:
+        out: list[dict] = []
+        role.write = lambda block, data, **kw: out.append(data)
+        for k in range(30):
+            role.step({"r1_observation": _snapshot(k, observation_data()), "world_truth": None})
+        return out
+
+    held, moved = drive(fixed), drive(free)
+    pans = [codec.decode(int(a["action_index"])).pan_i for a in held]
+    assert any(p != codec.PAN_HOLD for p in pans)  # the policy does choose pans ...
+    assert all((int(a["vis_window"]), int(a["pan"])) == (2, 0) for a in held)  # ... and they are held
+    assert any(int(a["vis_window"]) != 2 for a in moved)  # without the flag they move the gaze
