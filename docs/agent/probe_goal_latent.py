@@ -1,0 +1,108 @@
+"""Does a pixel-grid world model keep the goal? (used in README.md here)
+
+    python docs/agent/probe_goal_latent.py runs/griddense_v3_s0
+
+From the run's ``policy.pt`` and ``replay.npz``: 128 replayed sequences of 16 steps through the
+encoder and the posterior (:func:`latent_report`, which probe_wm_only.py calls as it trains).
+Prints the held-out accuracy of a linear read-out of the goal's cell and of the agent's cell (25
+classes, chance 0.04) from the encoder's output and from the posterior feature (deter ++ stoch)
+that the actor, reward and continue heads see; and the posterior reconstruction's squared error on
+the goal's and the agent's pixels, with the colour it draws on the goal's pixels.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import torch
+
+from avsn.agent.replay import Replay
+from avsn.agent.weights import load_policy_file
+
+GOAL_RGB, AGENT_RGB, CELL_PX, OFFSET_PX = (40, 220, 40), (240, 240, 240), 6, 1  # agent/gridworld.py
+
+
+def cells(mask: np.ndarray) -> np.ndarray:
+    """The grid cell (0..24) of each frame's masked square [N,H,W], -1 where it is absent."""
+    out = np.full(len(mask), -1)
+    for i, m in enumerate(mask):
+        ys, xs = np.nonzero(m)
+        if len(ys):
+            out[i] = int((ys.mean() - OFFSET_PX) // CELL_PX) * 5 + int((xs.mean() - OFFSET_PX) // CELL_PX)
+    return out
+
+
+def readout_accuracy(x: torch.Tensor, y: np.ndarray) -> float:
+    """Held-out accuracy of a linear classifier fitted on the first half of the frames."""
+    x = (x - x.mean(0)) / (x.std(0) + 1e-6)
+    y = torch.from_numpy(y).long()
+    n = len(y) // 2
+    lin = torch.nn.Linear(x.shape[1], 25)
+    opt = torch.optim.Adam(lin.parameters(), 1e-2)
+    for _ in range(400):
+        loss = torch.nn.functional.cross_entropy(lin(x[:n]), y[:n])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        return float((lin(x[n:]).argmax(-1) == y[n:]).float().mean())
+
+
+def probe_batch(replay: Replay) -> dict[str, torch.Tensor]:
+    """The fixed probe batch: 128 replayed sequences of 16 steps."""
+    return {k: torch.from_numpy(v) for k, v in replay.sample(128, 16, np.random.default_rng(1)).items()}
+
+
+@torch.no_grad()
+def latent_report(model, batch: dict[str, torch.Tensor]) -> dict[str, float | list[int]]:
+    """Read-out accuracies of the goal's and the agent's cell from the encoder's output and the
+    posterior feature, and the posterior reconstruction's error on the goal's and agent's pixels."""
+    was_training = model.training
+    model.eval()
+    b, t = batch["is_first"].shape
+    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in model.spec}
+    tokens = model.encoder(flat)  # [B*T, E]
+    acts = batch["action"]
+    prev = model.onehot(torch.cat([torch.zeros_like(acts[:, :1]), acts[:, :-1]], 1))
+    deter, stoch, _ = model.rssm.observe(tokens.reshape(b, t, -1), prev, batch["is_first"].bool())
+    feat = model.feat(deter, stoch).reshape(b * t, -1)  # [B*T, F]
+    rec = model.decoder(deter.reshape(b * t, -1), stoch.reshape(b * t, -1))["image"]  # [N,H,W,3]
+    model.train(was_training)
+    img = flat["image"].numpy()
+    goal_px, agent_px = (img == GOAL_RGB).all(-1), (img == AGENT_RGB).all(-1)
+    goal, agent = cells(goal_px), cells(agent_px)
+    ok = (goal >= 0) & (agent >= 0)  # the agent is yellow on the goal at the end of an episode
+    out: dict[str, float | list[int]] = {"frames": int(ok.sum())}
+    with torch.enable_grad():
+        for name, x in (("encoder", tokens), ("posterior", feat)):
+            for what, y in (("goal", goal), ("agent", agent)):
+                out[f"{name}_{what}_acc"] = round(readout_accuracy(x[ok], y[ok]), 2)
+    err = ((rec - flat["image"].float() / 255.0) ** 2).sum(-1)  # [N,H,W]
+    out["rec_err"] = round(float(err.sum((1, 2)).mean()), 2)
+    out["rec_err_goal"] = round(float(err[torch.from_numpy(goal_px)].sum() / len(err)), 2)
+    out["rec_err_agent"] = round(float(err[torch.from_numpy(agent_px)].sum() / len(err)), 2)
+    out["goal_colour_drawn"] = (rec[torch.from_numpy(goal_px)].mean(0) * 255).round().int().tolist()
+    return out
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    run = sys.argv[1]
+    model, _ = load_policy_file(f"{run}/policy.pt")
+    replay = Replay(model.spec, 4, 200_000)
+    replay.load(f"{run}/replay.npz")
+    r = latent_report(model, probe_batch(replay))
+    print(f"{r['frames']} frames with both squares")
+    for name in ("encoder", "posterior"):
+        for what in ("goal", "agent"):
+            print(f"{name} -> {what} cell: held-out accuracy {r[f'{name}_{what}_acc']:.2f}")
+    print(f"reconstruction error per frame: {r['rec_err']:.2f}, of which on the goal's pixels "
+          f"{r['rec_err_goal']:.2f}, on the agent's {r['rec_err_agent']:.2f}")  # fmt: skip
+    drawn = r["goal_colour_drawn"]
+    print(f"colour drawn on the goal's pixels: {drawn} (goal {list(GOAL_RGB)}, floor [60, 60, 60])")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,55 @@
+"""Train a fresh world model alone on a pixel-grid run's replay and watch whether it comes to keep
+the goal (used in README.md here).
+
+    python docs/agent/probe_wm_only.py runs/griddense_v3_s0 1500 [KEY=VALUE ...]
+
+The world model of the v2/v3 command (size1m, batch 16 x 32, lr 1e-4, 3-stage CNN), changed by
+the ``KEY=VALUE`` overrides, trains on batches sampled from the run's ``replay.npz`` (no actor, no
+critic, no imagination: ``Dreamer.train_step(imagine=False)``). Every 250 updates it prints one JSON
+line with :func:`probe_goal_latent.latent_report` on a fixed batch: can the goal's cell be read
+from the posterior, and how much of the reconstruction error is on the goal's pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from probe_goal_latent import latent_report, probe_batch
+
+from avsn.agent.dreamer import Dreamer
+from avsn.agent.dreamer_config import make_config
+from avsn.agent.replay import Replay
+from avsn.agent.weights import load_policy_file
+
+V3 = ["batch_length=32", "opt.lr=1.0e-4", "opt.warmup=200", "enc.mults=[2,3,4]", "dec.mults=[2,3,4]",
+      "opt.reward_lr=1.0e-3"]  # fmt: skip
+
+
+def main() -> None:
+    run, updates, extra = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    spec = load_policy_file(f"{run}/policy.pt")[0].spec
+    replay = Replay(spec, 4, 200_000)
+    replay.load(f"{run}/replay.npz")
+    model = Dreamer(spec, 4, make_config("size1m", V3 + extra))
+    probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
+    for update in range(1, updates + 1):
+        batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
+        metrics = model.train_step(batch, imagine=False)
+        if update % 250 == 0 or update == updates:
+            line = {"overrides": extra, "updates": update, "wall_s": round(time.time() - t0)}
+            line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
+            line.update(latent_report(model, probe))
+            print(json.dumps(line), flush=True)
+
+
+if __name__ == "__main__":
+    main()
