@@ -1,17 +1,20 @@
 """Train a fresh world model alone on a pixel-grid run's replay and watch whether it comes to keep
 the goal (used in README.md here).
 
-    python docs/agent/probe_wm_only.py runs/griddense_v3_s0 1500 [KEY=VALUE ...]
+    python docs/agent/probe_wm_only.py runs/griddense_v3_s0 1500 [KEY=VALUE ...] [--goal-rgb R,G,B]
 
 The world model of the v2/v3 command (size1m, batch 16 x 32, lr 1e-4, 3-stage CNN), changed by
 the ``KEY=VALUE`` overrides, trains on batches sampled from the run's ``replay.npz`` (no actor, no
 critic, no imagination: ``Dreamer.train_step(imagine=False)``). Every 250 updates it prints one JSON
 line with :func:`probe_goal_latent.latent_report` on a fixed batch: can the goal's cell be read
 from the posterior, and how much of the reconstruction error is on the goal's pixels.
+``--goal-rgb`` first repaints the goal in every replayed frame: a diagnostic of the goal's contrast
+against the floor (the environment is not changed).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -21,6 +24,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
+import probe_goal_latent
 from probe_goal_latent import latent_report, probe_batch
 
 from avsn.agent.dreamer import Dreamer
@@ -32,20 +36,38 @@ V3 = ["batch_length=32", "opt.lr=1.0e-4", "opt.warmup=200", "enc.mults=[2,3,4]",
       "opt.reward_lr=1.0e-3"]  # fmt: skip
 
 
+def parse_rgb(text: str) -> tuple[int, int, int]:
+    parts = text.split(",")
+    if len(parts) != 3 or not all(p.strip().isdigit() and int(p) <= 255 for p in parts):
+        raise argparse.ArgumentTypeError(f"expected three values 0..255 like 240,40,240, got {text!r}")
+    r, g, b = (int(p) for p in parts)
+    return r, g, b
+
+
 def main() -> None:
-    run, updates, extra = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", help="a PixelGoalGridDense-v1 run folder (policy.pt, replay.npz)")
+    ap.add_argument("updates", type=int)
+    ap.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="world-model settings")
+    ap.add_argument("--goal-rgb", type=parse_rgb, help="repaint the goal in the replay, e.g. 240,40,240")
+    args = ap.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    spec = load_policy_file(f"{run}/policy.pt")[0].spec
+    spec = load_policy_file(f"{args.run}/policy.pt")[0].spec
     replay = Replay(spec, 4, 200_000)
-    replay.load(f"{run}/replay.npz")
-    model = Dreamer(spec, 4, make_config("size1m", V3 + extra))
+    replay.load(f"{args.run}/replay.npz")
+    if args.goal_rgb:
+        images = replay.data["image"]  # [E, slots, H, W, 3]
+        images[(images == probe_goal_latent.GOAL_RGB).all(-1)] = args.goal_rgb
+        probe_goal_latent.GOAL_RGB = args.goal_rgb  # the read-out finds the goal by its colour
+    model = Dreamer(spec, 4, make_config("size1m", V3 + args.overrides))
     probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
-    for update in range(1, updates + 1):
+    for update in range(1, args.updates + 1):
         batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
         metrics = model.train_step(batch, imagine=False)
-        if update % 250 == 0 or update == updates:
-            line = {"overrides": extra, "updates": update, "wall_s": round(time.time() - t0)}
+        if update % 250 == 0 or update == args.updates:
+            line = {"overrides": args.overrides, "goal_rgb": args.goal_rgb, "updates": update}
+            line["wall_s"] = round(time.time() - t0)
             line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
             line.update(latent_report(model, probe))
             print(json.dumps(line), flush=True)
