@@ -38,8 +38,9 @@ class Policy(abc.ABC):
 
     def __init__(self, fixed_gaze: bool = False):
         self.vis_window = codec.CENTER_WINDOW
-        # the Attention ablation's gaze (paper 4): the center window whatever the pan branch says,
-        # so that a run outside the environment (the runtime's rl role) holds it there too
+        # the Attention ablation's gaze (paper 4): every action with its pan held, as in
+        # AVSNEnv(fixed_gaze=True), so that a run outside the environment (the runtime's rl role)
+        # keeps the center window and charges no pan penalty (the sim reads it from the index)
         self.fixed_gaze = bool(fixed_gaze)
 
     def reset(self) -> None:
@@ -51,8 +52,7 @@ class Policy(abc.ABC):
 
     def _command(self, index: int) -> Command:
         if self.fixed_gaze:
-            act = codec.decode(index)
-            return Command(act.index, act.linear_mps, act.angular_radps, codec.CENTER_WINDOW, 0)
+            index = codec.hold_pan(index)
         cmd = Command.from_action(index, self.vis_window)
         self.vis_window = cmd.vis_window
         return cmd

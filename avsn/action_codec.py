@@ -100,6 +100,13 @@ def apply_pan(vis_window: int, pan_i: int) -> int:
     return max(0, min(NUM_WINDOWS - 1, int(vis_window) + PAN_DELTAS[int(pan_i)]))
 
 
+def hold_pan(index: int) -> int:
+    """The action with the same speed and heading and the pan branch at hold: how the Attention
+    ablation's fixed gaze reads every action (pans do nothing and cost nothing)."""
+    a = decode(index)
+    return encode(a.speed_i, a.heading_i, PAN_HOLD)
+
+
 def pan_chosen(action_index: int | None, applied_pan: int) -> bool:
     """Whether a non-zero pan was *chosen* (paper 3.4: the -0.02 pan penalty).
 

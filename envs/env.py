@@ -190,8 +190,7 @@ class AVSNEnv(gym.Env):
         if not self.action_space.contains(action):
             raise codec.ActionError(f"action {action!r} is not in Discrete({codec.NUM_ACTIONS})")
         if self.fixed_gaze:  # the Attention-only ablation: the pan branch is ignored
-            a = codec.decode(int(action))
-            action = codec.encode(a.speed_i, a.heading_i, codec.PAN_HOLD)
+            action = codec.hold_pan(int(action))
         return self.step_command(Command.from_action(int(action), self.vis_window))
 
     def step_command(self, cmd: Command):

@@ -84,3 +84,10 @@ def test_out_of_range_components_are_errors():
         codec.encode(0, 0, 3)
     with pytest.raises(codec.ActionError, match="vis_window"):
         codec.apply_pan(5, 1)
+
+
+def test_hold_pan_keeps_speed_and_heading_and_holds_the_pan():
+    for i in range(codec.NUM_ACTIONS):
+        a, held = codec.decode(i), codec.decode(codec.hold_pan(i))
+        assert (held.speed_i, held.heading_i, held.pan_i) == (a.speed_i, a.heading_i, codec.PAN_HOLD)
+        assert not codec.pan_chosen(held.index, 0)

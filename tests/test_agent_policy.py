@@ -49,6 +49,7 @@ def test_a_fixed_gaze_policy_keeps_the_center_window_and_the_motion():
     for _ in range(3):
         cmd = fixed.act({})
         assert (cmd.linear_mps, cmd.angular_radps, cmd.vis_window, cmd.pan) == (0.7, 0.0, 2, 0)
+        assert cmd.action_index == codec.encode(4, 6, codec.PAN_HOLD)  # no pan penalty downstream
     assert fixed.vis_window == codec.CENTER_WINDOW
 
 

@@ -274,7 +274,9 @@ def test_rl_holds_the_center_window_for_a_fixed_gaze_policy():
         return out
 
     held, moved = drive(fixed), drive(free)
-    pans = [codec.decode(int(a["action_index"])).pan_i for a in held]
+    pans = [codec.decode(int(a["action_index"])).pan_i for a in moved]
     assert any(p != codec.PAN_HOLD for p in pans)  # the policy does choose pans ...
     assert all((int(a["vis_window"]), int(a["pan"])) == (2, 0) for a in held)  # ... and they are held
     assert any(int(a["vis_window"]) != 2 for a in moved)  # without the flag they move the gaze
+    # the same choices (same seed, same inputs), each with its pan held: the sim charges no pan
+    assert [int(a["action_index"]) for a in held] == [codec.hold_pan(int(a["action_index"])) for a in moved]
