@@ -9,10 +9,8 @@ const waiting = {};  // key -> newest data URL not yet decoded
 const decoding = {};  // key -> true while a decode runs
 
 function swapIn(key, url) {
-  waiting[key] = url;
-  if (decoding[key]) return;
+  if (decoding[key]) { waiting[key] = url; return; }
   decoding[key] = true;
-  delete waiting[key];
   const next = new Image();
   next.id = key;
   next.alt = document.getElementById(key).alt;
@@ -22,7 +20,9 @@ function swapIn(key, url) {
     .catch((err) => console.warn("frame for " + key + " did not decode:", err))
     .finally(() => {
       decoding[key] = false;
-      if (waiting[key]) swapIn(key, waiting[key]);
+      const newest = waiting[key];
+      delete waiting[key];
+      if (newest) swapIn(key, newest);
     });
 }
 
