@@ -55,14 +55,15 @@ def probe_batch(replay: Replay) -> dict[str, torch.Tensor]:
 
 
 @torch.no_grad()
-def latent_report(model, batch: dict[str, torch.Tensor]) -> dict[str, float | list[int]]:
+def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[str, float | list[int]]:
     """Read-out accuracies of the goal's and the agent's cell from the encoder's output and the
-    posterior feature, and the posterior reconstruction's error on the goal's and agent's pixels."""
+    posterior feature, and the posterior reconstruction's error on the goal's and agent's pixels.
+    ``encode`` replaces ``model.encoder`` (a probe that changes the encoder's input)."""
     was_training = model.training
     model.eval()
     b, t = batch["is_first"].shape
     flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in model.spec}
-    tokens = model.encoder(flat)  # [B*T, E]
+    tokens = (encode or model.encoder)(flat)  # [B*T, E]
     acts = batch["action"]
     prev = model.onehot(torch.cat([torch.zeros_like(acts[:, :1]), acts[:, :-1]], 1))
     deter, stoch, _ = model.rssm.observe(tokens.reshape(b, t, -1), prev, batch["is_first"].bool())

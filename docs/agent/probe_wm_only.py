@@ -1,7 +1,8 @@
 """Train a fresh world model alone on a pixel-grid run's replay and watch whether it comes to keep
 the goal (used in README.md here).
 
-    python docs/agent/probe_wm_only.py runs/griddense_v3_s0 1500 [KEY=VALUE ...] [--goal-rgb R,G,B]
+    python docs/agent/probe_wm_only.py runs/griddense_v3_s0 1500 [KEY=VALUE ...] [--goal-rgb R,G,B
+        [--repaint both|input|target]] [--hide-agent]
 
 The world model of the v2/v3 command (size1m, batch 16 x 32, lr 1e-4, 3-stage CNN), changed by
 the ``KEY=VALUE`` overrides, trains on batches sampled from the run's ``replay.npz`` (no actor, no
@@ -9,7 +10,10 @@ critic, no imagination: ``Dreamer.train_step(imagine=False)``). Every 250 update
 line with :func:`probe_goal_latent.latent_report` on a fixed batch: can the goal's cell be read
 from the posterior, and how much of the reconstruction error is on the goal's pixels.
 ``--goal-rgb`` first repaints the goal in every replayed frame: a diagnostic of the goal's contrast
-against the floor (the environment is not changed).
+against the floor (the environment is not changed). ``--repaint input`` shows the new colour to the
+encoder only (the decoder's target keeps the green goal), ``--repaint target`` the other way round.
+``--hide-agent`` paints the floor over the agent in the decoder's target only (nothing but the
+goal is left to draw).
 """
 
 from __future__ import annotations
@@ -44,13 +48,42 @@ def parse_rgb(text: str) -> tuple[int, int, int]:
     return r, g, b
 
 
+GREEN, FLOOR = probe_goal_latent.GOAL_RGB, (60, 60, 60)  # agent/gridworld.py
+
+
+def repainting(fn, seen: tuple[int, int, int], shown: tuple[int, int, int]):
+    """``fn`` of an observation dict, with the pixels of colour ``seen`` painted ``shown`` in its
+    image first."""
+
+    def painted(obs: dict[str, torch.Tensor]):
+        image = obs["image"].clone()  # [N, H, W, 3] uint8
+        seen_px, shown_px = (torch.tensor(c, dtype=image.dtype) for c in (seen, shown))
+        image[(image == seen_px).all(-1)] = shown_px
+        return fn({**obs, "image": image})
+
+    return painted
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", help="a PixelGoalGridDense-v1 run folder (policy.pt, replay.npz)")
     ap.add_argument("updates", type=int)
     ap.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="world-model settings")
+    ap.add_argument(
+        "--hide-agent",
+        action="store_true",
+        help="the decoder's target shows floor where the agent is (the encoder still sees it)",
+    )
     ap.add_argument("--goal-rgb", type=parse_rgb, help="repaint the goal in the replay, e.g. 240,40,240")
+    ap.add_argument(
+        "--repaint",
+        choices=("both", "input", "target"),
+        default="both",
+        help="where --goal-rgb applies: the encoder's input and the decoder's target (both), or one",
+    )
     args = ap.parse_args()
+    if args.repaint != "both" and not args.goal_rgb:
+        ap.error(f"--repaint {args.repaint}: says where --goal-rgb applies, and no --goal-rgb was given")
     torch.set_num_threads(1)
     torch.manual_seed(0)
     spec = load_policy_file(f"{args.run}/policy.pt")[0].spec
@@ -61,15 +94,28 @@ def main() -> None:
         images[(images == probe_goal_latent.GOAL_RGB).all(-1)] = args.goal_rgb
         probe_goal_latent.GOAL_RGB = args.goal_rgb  # the read-out finds the goal by its colour
     model = Dreamer(spec, 4, make_config("size1m", V3 + args.overrides))
+    if args.goal_rgb and args.repaint != "both":
+        # the replay holds one colour; the encoder sees it changed back (target) or changed (input)
+        seen, shown = (GREEN, args.goal_rgb) if args.repaint == "input" else (args.goal_rgb, GREEN)
+        if args.repaint == "input":
+            replay.data["image"][(replay.data["image"] == args.goal_rgb).all(-1)] = GREEN
+            probe_goal_latent.GOAL_RGB = GREEN
+        model.train_fns["encode"] = repainting(model.encoder, seen, shown)
+    if args.hide_agent:
+        decode = model.train_fns["decode"]
+        paint = repainting(lambda obs: obs, probe_goal_latent.AGENT_RGB, FLOOR)
+        model.train_fns["decode"] = lambda deter, stoch, obs: decode(deter, stoch, paint(obs))
     probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
     for update in range(1, args.updates + 1):
         batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
         metrics = model.train_step(batch, imagine=False)
         if update % 250 == 0 or update == args.updates:
-            line = {"overrides": args.overrides, "goal_rgb": args.goal_rgb, "updates": update}
+            line = {"overrides": args.overrides, "goal_rgb": args.goal_rgb, "repaint": args.repaint}
+            line["hide_agent"] = args.hide_agent
+            line["updates"] = update
             line["wall_s"] = round(time.time() - t0)
             line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
-            line.update(latent_report(model, probe))
+            line.update(latent_report(model, probe, model.train_fns["encode"]))
             print(json.dumps(line), flush=True)
 
 
