@@ -32,6 +32,9 @@ DENSE_ENV_ID = "avsn-agent/PixelGoalGridDense-v0"
 ENV_ID_V1 = "avsn-agent/PixelGoalGrid-v1"
 DENSE_ENV_ID_V1 = "avsn-agent/PixelGoalGridDense-v1"
 MOVES = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
+# colours of the drawing (RGB uint8): outside the grid, floor, goal, agent, agent on the goal (-v1)
+BORDER_RGB, FLOOR_RGB, GOAL_RGB = (30, 30, 30), (60, 60, 60), (40, 220, 40)
+AGENT_RGB, SUCCESS_RGB = (240, 240, 240), (240, 220, 40)
 
 
 class PixelGoalGrid(gym.Env):
@@ -63,12 +66,12 @@ class PixelGoalGrid(gym.Env):
         self.t = 0
 
     def _draw(self) -> np.ndarray:
-        img = np.full((self.image_px, self.image_px, 3), 30, np.uint8)
+        img = np.full((self.image_px, self.image_px, 3), BORDER_RGB, np.uint8)
         o, c = self.offset, self.cell
-        img[o : o + c * self.size, o : o + c * self.size] = 60
+        img[o : o + c * self.size, o : o + c * self.size] = FLOOR_RGB
         reached = bool((self.agent == self.goal).all())
-        agent_color = (240, 220, 40) if (reached and self.success_color) else (240, 240, 240)
-        for (r, col), color in ((self.goal, (40, 220, 40)), (self.agent, agent_color)):
+        agent_color = SUCCESS_RGB if (reached and self.success_color) else AGENT_RGB
+        for (r, col), color in ((self.goal, GOAL_RGB), (self.agent, agent_color)):
             img[o + r * c : o + (r + 1) * c, o + col * c : o + (col + 1) * c] = color
         return img
 

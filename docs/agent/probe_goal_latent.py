@@ -17,10 +17,12 @@ import sys
 import numpy as np
 import torch
 
+from avsn.agent import gridworld
 from avsn.agent.replay import Replay
 from avsn.agent.weights import load_policy_file
 
-GOAL_RGB, AGENT_RGB, CELL_PX, OFFSET_PX = (40, 220, 40), (240, 240, 240), 6, 1  # agent/gridworld.py
+GOAL_RGB, AGENT_RGB = gridworld.GOAL_RGB, gridworld.AGENT_RGB  # GOAL_RGB: a probe may repaint it
+_GRID = gridworld.PixelGoalGrid()  # the drawing of the runs probed: 5 x 5 cells of 6 px, 1 px offset
 
 
 def cells(mask: np.ndarray) -> np.ndarray:
@@ -29,7 +31,8 @@ def cells(mask: np.ndarray) -> np.ndarray:
     for i, m in enumerate(mask):
         ys, xs = np.nonzero(m)
         if len(ys):
-            out[i] = int((ys.mean() - OFFSET_PX) // CELL_PX) * 5 + int((xs.mean() - OFFSET_PX) // CELL_PX)
+            row, col = ((v.mean() - _GRID.offset) // _GRID.cell for v in (ys, xs))
+            out[i] = int(row) * _GRID.size + int(col)
     return out
 
 
@@ -101,8 +104,8 @@ def main() -> None:
             print(f"{name} -> {what} cell: held-out accuracy {r[f'{name}_{what}_acc']:.2f}")
     print(f"reconstruction error per frame: {r['rec_err']:.2f}, of which on the goal's pixels "
           f"{r['rec_err_goal']:.2f}, on the agent's {r['rec_err_agent']:.2f}")  # fmt: skip
-    drawn = r["goal_colour_drawn"]
-    print(f"colour drawn on the goal's pixels: {drawn} (goal {list(GOAL_RGB)}, floor [60, 60, 60])")
+    drawn, floor = r["goal_colour_drawn"], list(gridworld.FLOOR_RGB)
+    print(f"colour drawn on the goal's pixels: {drawn} (goal {list(GOAL_RGB)}, floor {floor})")
 
 
 if __name__ == "__main__":

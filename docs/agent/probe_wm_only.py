@@ -31,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 import probe_goal_latent
 from probe_goal_latent import latent_report, probe_batch
 
+from avsn.agent import gridworld
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.replay import Replay
@@ -46,9 +47,6 @@ def parse_rgb(text: str) -> tuple[int, int, int]:
         raise argparse.ArgumentTypeError(f"expected three values 0..255 like 240,40,240, got {text!r}")
     r, g, b = (int(p) for p in parts)
     return r, g, b
-
-
-GREEN, FLOOR = probe_goal_latent.GOAL_RGB, (60, 60, 60)  # agent/gridworld.py
 
 
 def repainting(fn, seen: tuple[int, int, int], shown: tuple[int, int, int]):
@@ -89,21 +87,18 @@ def main() -> None:
     spec = load_policy_file(f"{args.run}/policy.pt")[0].spec
     replay = Replay(spec, 4, 200_000)
     replay.load(f"{args.run}/replay.npz")
-    if args.goal_rgb:
+    green = gridworld.GOAL_RGB
+    if args.goal_rgb and args.repaint != "input":  # the replay is the decoder's target
         images = replay.data["image"]  # [E, slots, H, W, 3]
-        images[(images == probe_goal_latent.GOAL_RGB).all(-1)] = args.goal_rgb
+        images[(images == green).all(-1)] = args.goal_rgb
         probe_goal_latent.GOAL_RGB = args.goal_rgb  # the read-out finds the goal by its colour
     model = Dreamer(spec, 4, make_config("size1m", V3 + args.overrides))
-    if args.goal_rgb and args.repaint != "both":
-        # the replay holds one colour; the encoder sees it changed back (target) or changed (input)
-        seen, shown = (GREEN, args.goal_rgb) if args.repaint == "input" else (args.goal_rgb, GREEN)
-        if args.repaint == "input":
-            replay.data["image"][(replay.data["image"] == args.goal_rgb).all(-1)] = GREEN
-            probe_goal_latent.GOAL_RGB = GREEN
+    if args.goal_rgb and args.repaint != "both":  # the encoder sees the other colour than the replay
+        seen, shown = (green, args.goal_rgb) if args.repaint == "input" else (args.goal_rgb, green)
         model.train_fns["encode"] = repainting(model.encoder, seen, shown)
     if args.hide_agent:
         decode = model.train_fns["decode"]
-        paint = repainting(lambda obs: obs, probe_goal_latent.AGENT_RGB, FLOOR)
+        paint = repainting(lambda obs: obs, gridworld.AGENT_RGB, gridworld.FLOOR_RGB)
         model.train_fns["decode"] = lambda deter, stoch, obs: decode(deter, stoch, paint(obs))
     probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
     for update in range(1, args.updates + 1):
