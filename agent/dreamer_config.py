@@ -16,6 +16,8 @@ import yaml
 
 from avsn.config import ConfigError, from_dict, override, to_dict
 
+LATENTS = ("onehot", "probs")
+
 
 @dataclass
 class RSSMConfig:
@@ -29,8 +31,15 @@ class RSSMConfig:
     imglayers: int = 2
     obslayers: int = 1
     dynlayers: int = 1
+    # What the stochastic state z is: "onehot", a straight-through one-hot sample (the reference),
+    # or "probs", the (unimix) class probabilities themselves, with no sampling and the exact
+    # gradient. Beside a learned agent, the pixel grid's goal is only learned with "probs"
+    # (docs/agent/README.md, "Why the level stays near 0.6").
+    latent: str = "onehot"
 
     def __post_init__(self):
+        if self.latent not in LATENTS:
+            raise ValueError(f"rssm.latent={self.latent!r}: expected one of {', '.join(LATENTS)}")
         if self.deter % self.blocks:
             raise ValueError(f"rssm.deter={self.deter} must be divisible by rssm.blocks={self.blocks}")
 

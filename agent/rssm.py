@@ -6,7 +6,8 @@ paper's section 2 ("World model learning"):
 - deterministic state h (``deter``) updated by a block-diagonal GRU (``blocks`` groups, each seeing
   the whole previous stochastic state and action through shared input projections);
 - stochastic state z (``stoch`` categoricals of ``classes`` classes) with 1% unimix and
-  straight-through one-hot samples; posterior q(z | h, tokens), prior p(z | h);
+  straight-through one-hot samples (or, as an option, the class probabilities themselves);
+  posterior q(z | h, tokens), prior p(z | h);
 - encoder: symlog'd vectors and one-hot discrete keys into an MLP, images (uint8, /255 - 0.5) into a
   CNN (:mod:`.cnn`: the reference's stride-1 convolutions + 2x2 max pooling, or the 2023 paper's
   strided ones);
@@ -182,7 +183,10 @@ class RSSM(nn.Module):
         return Categorical(logits, self.cfg.unimix)
 
     def sample(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """Straight-through one-hot sample [N, S, K] of the unimix categoricals."""
+        """The stochastic state [N, S, K]: a straight-through one-hot sample of the unimix
+        categoricals, or their probabilities when ``rssm.latent="probs"``."""
+        if self.cfg.latent == "probs":
+            return self.dist(logits).probs
         if not torch.is_grad_enabled():  # imagination and acting: no straight-through needed
             index = sample_unimix(logits, self.cfg.unimix, generator)
             return F.one_hot(index, logits.shape[-1]).to(logits.dtype)

@@ -1,10 +1,12 @@
 """A tiny world model overfits a tiny replay; a full update runs on dict observations with images."""
 
 import numpy as np
+import pytest
 import torch
 
 from avsn.agent.dreamer import Dreamer
-from avsn.agent.dreamer_config import make_config
+from avsn.agent.dreamer_config import LATENTS, make_config
+from avsn.agent.rssm import RSSM
 from avsn.agent.spaces import ObsKey
 
 
@@ -24,10 +26,11 @@ def tiny_batch(b=4, t=8):
     }
 
 
-def test_tiny_world_model_overfits_tiny_replay():
+@pytest.mark.parametrize("latent", LATENTS)
+def test_tiny_world_model_overfits_tiny_replay(latent):
     torch.manual_seed(0)
     spec = {"flag": ObsKey("discrete", (), 2), "obs": ObsKey("vector", (2,))}
-    cfg = make_config("tiny", ["opt.lr=3.0e-3", "opt.warmup=0"])
+    cfg = make_config("tiny", ["opt.lr=3.0e-3", "opt.warmup=0", f"rssm.latent={latent}"])
     agent = Dreamer(spec, 2, cfg)
     batch = tiny_batch()
     first = agent.train_step(batch, imagine=False)
@@ -44,6 +47,36 @@ def test_tiny_world_model_overfits_tiny_replay():
         deter, stoch, _ = agent.rssm.observe(tokens, agent.onehot(prev), batch["is_first"])
         pred = agent.value(agent.reward, agent.feat(deter, stoch)).pred()
     assert (pred - batch["reward"]).abs().max() < 0.25
+
+
+def test_latent_probs_is_the_unimix_distribution_with_its_exact_gradient():
+    cfg = make_config("tiny", ["rssm.latent=probs", "rssm.unimix=0.1"]).rssm
+    rssm = RSSM(cfg, token_dim=8, num_actions=2)
+    base = torch.tensor([[[2.0, 0.0, -1.0, 0.5]]], requires_grad=True)
+    logits = base.expand(3, cfg.stoch, 4)
+    z = rssm.sample(logits)
+    # by hand: 0.9 * softmax + 0.1 / 4, the same for every call (no sampling)
+    e = np.exp([2.0, 0.0, -1.0, 0.5])
+    want = 0.9 * e / e.sum() + 0.025
+    assert torch.allclose(z[0, 0], torch.tensor(want, dtype=torch.float32), atol=1e-6)
+    assert torch.equal(z, rssm.sample(logits))
+    w = torch.randn(4)
+    (z[0, 0] * w).sum().backward()
+    p = torch.tensor(e / e.sum(), dtype=torch.float32)  # d(0.9 softmax . w)/dlogits = 0.9 p (w - p.w)
+    assert torch.allclose(base.grad[0, 0], 0.9 * p * (w - p @ w), atol=1e-5)
+
+
+def test_latent_onehot_samples_are_one_hot():
+    rssm = RSSM(make_config("tiny").rssm, token_dim=8, num_actions=2)
+    z = rssm.sample(torch.randn(5, rssm.cfg.stoch, rssm.cfg.classes, requires_grad=True))
+    assert torch.allclose(z, z.round(), atol=1e-6) and torch.allclose(
+        z.sum(-1), torch.ones(5, rssm.cfg.stoch)
+    )
+
+
+def test_unknown_latent_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"rssm.latent='soft'.*onehot, probs"):
+        make_config("tiny", ["rssm.latent=soft"])
 
 
 def test_full_update_with_images_changes_every_trained_module():

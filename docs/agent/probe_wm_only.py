@@ -2,7 +2,7 @@
 the goal (used in README.md here).
 
     python docs/agent/probe_wm_only.py runs/griddense_v3_s0 1500 [KEY=VALUE ...] [--goal-rgb R,G,B
-        [--repaint both|input|target]] [--hide-agent]
+        [--repaint both|input|target]] [--hide-agent | --hide-agent-for N]
 
 The world model of the v2/v3 command (size1m, batch 16 x 32, lr 1e-4, 3-stage CNN), changed by
 the ``KEY=VALUE`` overrides, trains on batches sampled from the run's ``replay.npz`` (no actor, no
@@ -13,7 +13,10 @@ from the posterior, and how much of the reconstruction error is on the goal's pi
 against the floor (the environment is not changed). ``--repaint input`` shows the new colour to the
 encoder only (the decoder's target keeps the green goal), ``--repaint target`` the other way round.
 ``--hide-agent`` paints the floor over the agent in the decoder's target only (nothing but the
-goal is left to draw).
+goal is left to draw); ``--hide-agent-for N`` does so for the first N updates, then shows the agent
+again (does a goal learned first stay?). ``--save PATH`` keeps the world model and its optimizer
+after the last update, ``--load PATH`` continues from it, and ``--freeze enc|rssm|dec`` keeps those
+parts fixed from this run's first update (which part gives the goal up once the agent is drawn?).
 """
 
 from __future__ import annotations
@@ -39,6 +42,9 @@ from avsn.agent.weights import load_policy_file
 
 V3 = ["batch_length=32", "opt.lr=1.0e-4", "opt.warmup=200", "enc.mults=[2,3,4]", "dec.mults=[2,3,4]",
       "opt.reward_lr=1.0e-3"]  # fmt: skip
+
+
+FREEZABLE = {"enc": "encoder", "rssm": "rssm", "dec": "decoder"}
 
 
 def parse_rgb(text: str) -> tuple[int, int, int]:
@@ -72,6 +78,21 @@ def main() -> None:
         action="store_true",
         help="the decoder's target shows floor where the agent is (the encoder still sees it)",
     )
+    ap.add_argument(
+        "--hide-agent-for",
+        type=int,
+        metavar="N",
+        help="as --hide-agent, for the first N updates only (then the agent is drawn again)",
+    )
+    ap.add_argument("--save", metavar="PATH", help="save the world model and optimizer after the last update")
+    ap.add_argument("--load", metavar="PATH", help="start from a --save file (update count continues)")
+    ap.add_argument(
+        "--freeze",
+        nargs="+",
+        default=[],
+        choices=FREEZABLE,
+        help="parts of the world model that are not updated (from the first update of this run)",
+    )
     ap.add_argument("--goal-rgb", type=parse_rgb, help="repaint the goal in the replay, e.g. 240,40,240")
     ap.add_argument(
         "--repaint",
@@ -93,25 +114,39 @@ def main() -> None:
         images[(images == green).all(-1)] = args.goal_rgb
         probe_goal_latent.GOAL_RGB = args.goal_rgb  # the read-out finds the goal by its colour
     model = Dreamer(spec, 4, make_config("size1m", V3 + args.overrides))
+    start = 0
+    if args.load:  # our own --save file (optimizer state included): a full unpickle
+        saved = torch.load(args.load, weights_only=False)
+        model.load_state_dict(saved["model"])
+        model.opt.load_state_dict(saved["opt"])
+        start = saved["update"]
+    for part in args.freeze:
+        getattr(model, FREEZABLE[part]).requires_grad_(False)
     if args.goal_rgb and args.repaint != "both":  # the encoder sees the other colour than the replay
         seen, shown = (green, args.goal_rgb) if args.repaint == "input" else (args.goal_rgb, green)
         model.train_fns["encode"] = repainting(model.encoder, seen, shown)
-    if args.hide_agent:
-        decode = model.train_fns["decode"]
-        paint = repainting(lambda obs: obs, gridworld.AGENT_RGB, gridworld.FLOOR_RGB)
+    decode = model.train_fns["decode"]
+    paint = repainting(lambda obs: obs, gridworld.AGENT_RGB, gridworld.FLOOR_RGB)
+    if args.hide_agent or args.hide_agent_for:
         model.train_fns["decode"] = lambda deter, stoch, obs: decode(deter, stoch, paint(obs))
     probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
-    for update in range(1, args.updates + 1):
+    for update in range(start + 1, start + args.updates + 1):
         batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
         metrics = model.train_step(batch, imagine=False)
-        if update % 250 == 0 or update == args.updates:
+        if update == args.hide_agent_for:
+            model.train_fns["decode"] = decode
+        if update % 250 == 0 or update == start + args.updates:
             line = {"overrides": args.overrides, "goal_rgb": args.goal_rgb, "repaint": args.repaint}
             line["hide_agent"] = args.hide_agent
+            line["hide_agent_for"] = args.hide_agent_for
+            line.update({"load": args.load, "freeze": args.freeze} if args.load or args.freeze else {})
             line["updates"] = update
             line["wall_s"] = round(time.time() - t0)
             line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
             line.update(latent_report(model, probe, model.train_fns["encode"]))
             print(json.dumps(line), flush=True)
+    if args.save:
+        torch.save({"model": model.state_dict(), "opt": model.opt.state_dict(), "update": update}, args.save)
 
 
 if __name__ == "__main__":

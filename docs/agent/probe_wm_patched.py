@@ -1,0 +1,120 @@
+"""``probe_wm_only.py`` with a temporary change to the world model that is not in the package
+(used in README.md here: the rows marked *patch*). The latent that did open the goal,
+``rssm.latent=probs``, is in the package: ``probe_wm_only.py ... rssm.latent=probs``.
+
+    PATCH=broadcast python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=whiten    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=gumbel    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+
+- ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
+  to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
+  1x1 convolution to 32 channels, three 3x3 convolutions (RMSNorm + SiLU after each) and one 4x4
+  stride-2 transposed convolution to the 32 x 32 image. Every location is drawn by the same weights
+  from the latent and its coordinates, so a second object needs no location-specific feature.
+- ``whiten``: the image loss ``sum over pixels of e^T M e`` (e: the RGB error), with ``M`` the
+  inverse of the replay's pixel-colour covariance (eigenvalues floored at 0.1 of the largest, so
+  that a colour direction that never varies is not weighted without bound), scaled to trace 3. The
+  goal's green is a rare colour direction, the agent's white the common one (luminance), so this
+  weighs the goal's error about as much as the agent's.
+- ``gumbel``: a relaxed (Gumbel-softmax, temperature ``TAU``, default 1) sample instead of the
+  straight-through one-hot: still random, but continuous, with the reparameterized gradient.
+
+The policy file of the run is loaded with the stock decoder (it only gives the observation spec).
+"""
+
+from __future__ import annotations
+
+import os
+import runpy
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from avsn.agent import cnn, rssm, weights
+from avsn.agent.nets import Linear
+
+PROJ, CHANNELS, LAYERS = 32, 32, 3  # the broadcast decoder's widths
+
+
+class BroadcastDecoder(nn.Module):
+    """latent -> image [N, H, W, C] in [0, 1], drawn at H/2 x W/2 then upsampled once."""
+
+    def __init__(self, deter: int, stoch_flat: int, height: int, width: int, channels: int, cfg):
+        super().__init__()
+        self.res = (height // 2, width // 2)
+        self.proj = Linear(deter + stoch_flat, PROJ)
+        ys, xs = torch.meshgrid(
+            torch.linspace(-1, 1, self.res[0]), torch.linspace(-1, 1, self.res[1]), indexing="ij"
+        )
+        self.register_buffer("coords", torch.stack([xs, ys])[None])  # [1, 2, h, w]
+        layers: list[nn.Module] = [cnn._init(nn.Conv2d(PROJ + 2, CHANNELS, 1), PROJ + 2)]
+        layers.append(cnn.ChannelNormAct(CHANNELS))
+        for _ in range(LAYERS):
+            layers += [cnn.conv(CHANNELS, CHANNELS, 3), cnn.ChannelNormAct(CHANNELS)]
+        layers.append(cnn.conv_up(CHANNELS, channels))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, deter: torch.Tensor, stoch_flat: torch.Tensor) -> torch.Tensor:
+        n, (h, w) = deter.shape[0], self.res
+        z = self.proj(torch.cat([stoch_flat, deter], -1))[:, :, None, None].expand(n, PROJ, h, w)
+        x = torch.cat([z, self.coords.expand(n, 2, h, w)], 1)
+        return torch.sigmoid(self.net(x)).permute(0, 2, 3, 1)
+
+
+def whitened_image_loss(run: str, floor: float = 0.1):
+    """An ``rssm.image_loss`` replacement: squared error under the inverse colour covariance."""
+    images = np.load(f"{run}/replay.npz")["data/image"]  # [E, slots, H, W, 3]
+    px = images.reshape(-1, 3)[::97].astype(np.float64) / 255.0
+    lam, vec = np.linalg.eigh(np.cov(px.T))
+    metric = vec @ np.diag(1.0 / np.maximum(lam, floor * lam.max())) @ vec.T
+    metric = torch.tensor(3.0 * metric / np.trace(metric), dtype=torch.float32)
+    print("colour metric", metric.tolist(), flush=True)
+
+    def loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        err = pred - target.float() / 255.0  # [N, H, W, 3]
+        return ((err @ metric) * err).flatten(1).sum(-1)
+
+    return loss
+
+
+def load_with_stock_decoder(load):
+    def loaded(*args, **kwargs):
+        patched, rssm.ConvDecoder = rssm.ConvDecoder, cnn.ConvDecoder
+        try:
+            return load(*args, **kwargs)
+        finally:
+            rssm.ConvDecoder = patched
+
+    return loaded
+
+
+def main() -> None:
+    patch = os.environ.get("PATCH")
+    if len(sys.argv) < 3:
+        sys.exit(__doc__.split("\n\n")[1])
+    if patch == "broadcast":
+        rssm.ConvDecoder = BroadcastDecoder
+        weights.load_policy_file = load_with_stock_decoder(weights.load_policy_file)
+    elif patch == "gumbel":
+        tau = float(os.environ.get("TAU", "1.0"))
+
+        def relaxed(self, logits, generator=None):
+            logp = self.dist(logits).logits  # unimix log-probabilities [N, S, K]
+            u = torch.rand(logp.shape, generator=generator, device=logp.device).clamp_(1e-6, 1 - 1e-6)
+            return torch.softmax((logp - torch.log(-torch.log(u))) / tau, -1)
+
+        rssm.RSSM.sample = relaxed
+    elif patch == "whiten":
+        rssm.image_loss = whitened_image_loss(sys.argv[1])
+    else:
+        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel or whiten")
+    probe = Path(__file__).with_name("probe_wm_only.py")
+    sys.argv = [str(probe), *sys.argv[1:]]
+    runpy.run_path(str(probe), run_name="__main__")
+
+
+if __name__ == "__main__":
+    main()
