@@ -85,16 +85,18 @@ def test_actor_samples_cover_a_180_way_space():
     assert counts.max().item() < 3 * 20000 / 180
 
 
-def test_dreamer_policy_from_checkpoint_acts_on_dict_observations(tmp_path):
+@pytest.mark.parametrize("latent", ["onehot", "probs"])
+def test_dreamer_policy_from_checkpoint_acts_on_dict_observations(tmp_path, latent):
     torch.manual_seed(0)
     space = avsn_like_space()
     spec = obs_spec(space)
-    cfg = make_config("tiny", ["enc.mults=[2,3,4]", "dec.mults=[2,3,4]"])
+    cfg = make_config("tiny", ["enc.mults=[2,3,4]", "dec.mults=[2,3,4]", f"rssm.latent={latent}"])
     agent = Dreamer(spec, 180, cfg)
 
     ckpt = export_policy(agent, tmp_path / "policy.pt")
     assert torch.load(ckpt, weights_only=True)["format"] == "avsn-dreamer-policy"
     pol = load_policy("dreamer", checkpoint=str(ckpt))
+    assert pol.model.cfg.rssm.latent == latent  # the file carries the choice
     assert set(pol.inputs) == set(space.spaces)
     pol.reset()
     window = codec.CENTER_WINDOW
