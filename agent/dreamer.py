@@ -198,6 +198,8 @@ class Dreamer(nn.Module):
         losses["dyn"], losses["rep"] = L.kl_losses(post, prior, post_sg, prior_sg, cfg.rssm.free_nats)
         metrics["dyn_ent"] = float(prior_sg.entropy().sum(-1).mean())
         metrics["rep_ent"] = float(post_sg.entropy().sum(-1).mean())
+        if cfg.loss_scales.post_ent:
+            losses["post_ent"] = post.entropy().sum(-1)  # [B, T]
         feat = self.feat(deter, stoch)  # [B, T, F]
         for k, v in fns["decode"](deter.reshape(b * t, -1), stoch.reshape(b * t, -1), flat).items():
             losses[f"rec/{k}"] = v.reshape(b, t)

@@ -122,6 +122,11 @@ class LossScales:
     # negative log-likelihood of the guide's action on the posterior state, averaged over the
     # batch's guided steps. Only a curriculum stage with a guide stores such steps (agent/guide.py).
     bc: float = 0.0
+    # Entropy of the posterior, summed over its S categoricals (not in the reference; 0 = off).
+    # With ``rssm.latent: probs`` nothing else makes the posterior commit to a class: the pixel
+    # grid's posterior stayed within ~3 nats of uniform and coded the state in small deviations
+    # the prior did not learn to predict, so imagination lost the agent (docs/agent/README.md)
+    post_ent: float = 0.0
 
 
 PRECISIONS = ("float32", "bfloat16")

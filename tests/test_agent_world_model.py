@@ -79,6 +79,27 @@ def test_unknown_latent_is_refused_by_name():
         make_config("tiny", ["rssm.latent=soft"])
 
 
+@pytest.mark.parametrize("latent", LATENTS)
+def test_posterior_entropy_term_sharpens_the_posterior(latent):
+    def train(scale: float) -> dict:
+        torch.manual_seed(0)
+        spec = {"flag": ObsKey("discrete", (), 2), "obs": ObsKey("vector", (2,))}
+        overrides = ["opt.lr=3.0e-3", "opt.warmup=0", f"rssm.latent={latent}"]
+        overrides.append(f"loss_scales.post_ent={scale}")
+        agent = Dreamer(spec, 2, make_config("tiny", overrides))
+        for _ in range(60):
+            metrics = agent.train_step(tiny_batch(), imagine=False)
+        return metrics
+
+    off, on = train(0.0), train(1.0)
+    cfg = make_config("tiny").rssm
+    assert "loss/post_ent" not in off
+    # the term is the posterior's entropy, summed over its categoricals: at most S ln K
+    assert on["loss/post_ent"] == pytest.approx(on["rep_ent"], rel=1e-4)
+    assert on["loss/post_ent"] <= cfg.stoch * np.log(cfg.classes) + 1e-4
+    assert on["rep_ent"] < off["rep_ent"] - 1.0, (off["rep_ent"], on["rep_ent"])
+
+
 def test_full_update_with_images_changes_every_trained_module():
     torch.manual_seed(0)
     spec = {"image": ObsKey("image", (16, 16, 3)), "vec": ObsKey("vector", (3,))}

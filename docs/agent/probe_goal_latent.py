@@ -36,20 +36,33 @@ def cells(mask: np.ndarray) -> np.ndarray:
     return out
 
 
+def fit_readout(x: torch.Tensor, y: np.ndarray):
+    """A linear classifier of the cell (25 classes) fitted on features ``x`` [N,F]; returns a function
+    from features to predicted cells, standardising them as the fitted ones were."""
+    mean, std = x.mean(0), x.std(0) + 1e-6
+    target = torch.from_numpy(y).long()
+    lin = torch.nn.Linear(x.shape[1], 25)
+    opt = torch.optim.Adam(lin.parameters(), 1e-2)
+    with torch.enable_grad():
+        for _ in range(400):
+            loss = torch.nn.functional.cross_entropy(lin((x - mean) / std), target)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+    @torch.no_grad()
+    def predict(feat: torch.Tensor) -> torch.Tensor:
+        return lin((feat - mean) / std).argmax(-1)
+
+    return predict
+
+
 def readout_accuracy(x: torch.Tensor, y: np.ndarray) -> float:
     """Held-out accuracy of a linear classifier fitted on the first half of the frames."""
     x = (x - x.mean(0)) / (x.std(0) + 1e-6)
-    y = torch.from_numpy(y).long()
     n = len(y) // 2
-    lin = torch.nn.Linear(x.shape[1], 25)
-    opt = torch.optim.Adam(lin.parameters(), 1e-2)
-    for _ in range(400):
-        loss = torch.nn.functional.cross_entropy(lin(x[:n]), y[:n])
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    with torch.no_grad():
-        return float((lin(x[n:]).argmax(-1) == y[n:]).float().mean())
+    predict = fit_readout(x[:n], y[:n])
+    return float((predict(x[n:]) == torch.from_numpy(y[n:])).float().mean())
 
 
 def probe_batch(replay: Replay) -> dict[str, torch.Tensor]:
@@ -90,13 +103,19 @@ def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[st
     return out
 
 
+def load_run(run: str):
+    """A pixel-grid run's model (from ``policy.pt``, in eval mode) and replay (4 streams)."""
+    model, _ = load_policy_file(f"{run}/policy.pt")
+    model.eval()
+    replay = Replay(model.spec, 4, 200_000)
+    replay.load(f"{run}/replay.npz")
+    return model, replay
+
+
 def main() -> None:
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    run = sys.argv[1]
-    model, _ = load_policy_file(f"{run}/policy.pt")
-    replay = Replay(model.spec, 4, 200_000)
-    replay.load(f"{run}/replay.npz")
+    model, replay = load_run(sys.argv[1])
     r = latent_report(model, probe_batch(replay))
     print(f"{r['frames']} frames with both squares")
     for name in ("encoder", "posterior"):

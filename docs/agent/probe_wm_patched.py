@@ -5,6 +5,7 @@
     PATCH=broadcast python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=whiten    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=gumbel    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=average   python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
 
 - ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
   to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
@@ -18,6 +19,9 @@
   weighs the goal's error about as much as the agent's.
 - ``gumbel``: a relaxed (Gumbel-softmax, temperature ``TAU``, default 1) sample instead of the
   straight-through one-hot: still random, but continuous, with the reparameterized gradient.
+- ``average``: the mean of ``SAMPLES`` (default 4) straight-through one-hot samples of each
+  categorical: between the one-hot (1) and the probabilities (many). The sampling noise falls as
+  1/sqrt(SAMPLES), and what the decoder can read stays bounded by the samples drawn.
 
 The policy file of the run is loaded with the stock decoder (it only gives the observation spec).
 """
@@ -107,10 +111,19 @@ def main() -> None:
             return torch.softmax((logp - torch.log(-torch.log(u))) / tau, -1)
 
         rssm.RSSM.sample = relaxed
+    elif patch == "average":
+        count = int(os.environ.get("SAMPLES", "4"))
+
+        def averaged(self, logits, generator=None):
+            dist = self.dist(logits)
+            index = torch.stack([dist.sample(generator) for _ in range(count)])  # [SAMPLES, N, S]
+            return dist.onehot_straight_through(index).mean(0)
+
+        rssm.RSSM.sample = averaged
     elif patch == "whiten":
         rssm.image_loss = whitened_image_loss(sys.argv[1])
     else:
-        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel or whiten")
+        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel, average or whiten")
     probe = Path(__file__).with_name("probe_wm_only.py")
     sys.argv = [str(probe), *sys.argv[1:]]
     runpy.run_path(str(probe), run_name="__main__")
