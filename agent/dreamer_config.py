@@ -124,7 +124,7 @@ class LossScales:
     bc: float = 0.0
     # Entropy of the posterior, summed over its S categoricals (not in the reference; 0 = off).
     # With ``rssm.latent: probs`` nothing else makes the posterior commit to a class: the pixel
-    # grid's posterior stayed within ~3 nats of uniform and coded the state in small deviations
+    # grid's posterior stayed within 4.4 nats of uniform and coded the state in small deviations
     # the prior did not learn to predict, so imagination lost the agent (docs/agent/README.md)
     post_ent: float = 0.0
 

@@ -7,7 +7,7 @@ import torch
 
 from avsn import action_codec as codec
 from avsn.agent.dreamer import Dreamer
-from avsn.agent.dreamer_config import make_config
+from avsn.agent.dreamer_config import LATENTS, make_config
 from avsn.agent.dreamer_policy import DreamerPolicy
 from avsn.agent.policy import Policy, PolicyNotFound, available_policies, load_policy
 from avsn.agent.spaces import obs_spec
@@ -85,7 +85,7 @@ def test_actor_samples_cover_a_180_way_space():
     assert counts.max().item() < 3 * 20000 / 180
 
 
-@pytest.mark.parametrize("latent", ["onehot", "probs"])
+@pytest.mark.parametrize("latent", LATENTS)
 def test_dreamer_policy_from_checkpoint_acts_on_dict_observations(tmp_path, latent):
     torch.manual_seed(0)
     space = avsn_like_space()

@@ -9,6 +9,8 @@ from avsn.agent.dreamer_config import LATENTS, make_config
 from avsn.agent.rssm import RSSM
 from avsn.agent.spaces import ObsKey
 
+TINY_SPEC = {"flag": ObsKey("discrete", (), 2), "obs": ObsKey("vector", (2,))}  # tiny_batch's keys
+
 
 def tiny_batch(b=4, t=8):
     g = torch.Generator().manual_seed(0)
@@ -29,7 +31,7 @@ def tiny_batch(b=4, t=8):
 @pytest.mark.parametrize("latent", LATENTS)
 def test_tiny_world_model_overfits_tiny_replay(latent):
     torch.manual_seed(0)
-    spec = {"flag": ObsKey("discrete", (), 2), "obs": ObsKey("vector", (2,))}
+    spec = TINY_SPEC
     cfg = make_config("tiny", ["opt.lr=3.0e-3", "opt.warmup=0", f"rssm.latent={latent}"])
     agent = Dreamer(spec, 2, cfg)
     batch = tiny_batch()
@@ -83,10 +85,9 @@ def test_unknown_latent_is_refused_by_name():
 def test_posterior_entropy_term_sharpens_the_posterior(latent):
     def train(scale: float) -> dict:
         torch.manual_seed(0)
-        spec = {"flag": ObsKey("discrete", (), 2), "obs": ObsKey("vector", (2,))}
         overrides = ["opt.lr=3.0e-3", "opt.warmup=0", f"rssm.latent={latent}"]
         overrides.append(f"loss_scales.post_ent={scale}")
-        agent = Dreamer(spec, 2, make_config("tiny", overrides))
+        agent = Dreamer(TINY_SPEC, 2, make_config("tiny", overrides))
         for _ in range(60):
             metrics = agent.train_step(tiny_batch(), imagine=False)
         return metrics

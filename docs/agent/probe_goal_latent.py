@@ -71,6 +71,19 @@ def probe_batch(replay: Replay) -> dict[str, torch.Tensor]:
 
 
 @torch.no_grad()
+def observe(model, batch: dict[str, torch.Tensor], encode=None):
+    """The posterior over a replayed batch: the flattened observations (each [B*T, ...]), the
+    tokens [B, T, E] and deter, stoch [B, T, ...]. ``encode`` replaces ``model.encoder``."""
+    b, t = batch["is_first"].shape
+    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in model.spec}
+    tokens = (encode or model.encoder)(flat).reshape(b, t, -1)
+    acts = batch["action"]  # action[t] was taken after observation t
+    prev = model.onehot(torch.cat([torch.zeros_like(acts[:, :1]), acts[:, :-1]], 1))
+    deter, stoch, _ = model.rssm.observe(tokens, prev, batch["is_first"].bool())
+    return flat, tokens, deter, stoch
+
+
+@torch.no_grad()
 def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[str, float | list[int]]:
     """Read-out accuracies of the goal's and the agent's cell from the encoder's output and the
     posterior feature, and the posterior reconstruction's error on the goal's and agent's pixels.
@@ -78,11 +91,8 @@ def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[st
     was_training = model.training
     model.eval()
     b, t = batch["is_first"].shape
-    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in model.spec}
-    tokens = (encode or model.encoder)(flat)  # [B*T, E]
-    acts = batch["action"]
-    prev = model.onehot(torch.cat([torch.zeros_like(acts[:, :1]), acts[:, :-1]], 1))
-    deter, stoch, _ = model.rssm.observe(tokens.reshape(b, t, -1), prev, batch["is_first"].bool())
+    flat, tokens, deter, stoch = observe(model, batch, encode)
+    tokens = tokens.reshape(b * t, -1)  # [B*T, E]
     feat = model.feat(deter, stoch).reshape(b * t, -1)  # [B*T, F]
     rec = model.decoder(deter.reshape(b * t, -1), stoch.reshape(b * t, -1))["image"]  # [N,H,W,3]
     model.train(was_training)

@@ -24,7 +24,7 @@ import sys
 
 import numpy as np
 import torch
-from probe_goal_latent import AGENT_RGB, GOAL_RGB, cells, fit_readout, load_run
+from probe_goal_latent import AGENT_RGB, GOAL_RGB, cells, fit_readout, load_run, observe
 
 CONTEXT, HORIZON = 8, 16
 REPORT_STEPS = (1, 2, 4, 8, 16)
@@ -33,12 +33,8 @@ REPORT_STEPS = (1, 2, 4, 8, 16)
 @torch.no_grad()
 def rollouts(model, batch):
     """Posterior features [B, T, F] and stoch over all steps; imagined ones over the last HORIZON."""
-    b, t = batch["is_first"].shape
-    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in model.spec}
-    tokens = model.encoder(flat).reshape(b, t, -1)
-    acts = model.onehot(batch["action"])  # [B, T, A]; action[t] was taken after observation t
-    prev = torch.cat([torch.zeros_like(acts[:, :1]), acts[:, :-1]], 1)
-    deter, stoch, _ = model.rssm.observe(tokens, prev, batch["is_first"].bool())
+    _, _, deter, stoch = observe(model, batch)
+    acts = model.onehot(batch["action"])  # [B, T, A]
     d, s = deter[:, CONTEXT - 1], stoch[:, CONTEXT - 1]
     img_deter, img_stoch = [], []
     for i in range(HORIZON):
