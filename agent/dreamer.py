@@ -204,6 +204,10 @@ class Dreamer(nn.Module):
         for k, v in fns["decode"](deter.reshape(b * t, -1), stoch.reshape(b * t, -1), flat).items():
             losses[f"rec/{k}"] = v.reshape(b, t)
         losses["rew"] = self.value(self.reward, feat).loss(batch["reward"].float())
+        if cfg.loss_scales.prior_rec:
+            losses["prior_rec"] = self._prior_rec_loss(
+                deter, prior_logits, actions, is_first, flat, batch["reward"]
+            )
         con = 1.0 - batch["is_terminal"].float()
         if cfg.contdisc:
             con = con * (1.0 - 1.0 / cfg.horizon)
@@ -236,6 +240,33 @@ class Dreamer(nn.Module):
         total = L.weighted_total(losses, dataclasses.asdict(cfg.loss_scales))
         metrics.update({f"loss/{k}": float(v.detach().mean()) for k, v in losses.items()})
         return total, metrics
+
+    def _prior_rec_loss(self, deter, prior_logits, actions, is_first, flat, reward) -> torch.Tensor:
+        """Reconstruction plus reward loss [B, T] of prior states, the states imagination reads:
+        at step t the prior of a random depth h_t in 1..prior_rec_depth (depth 1: deter_t with
+        z_t ~ prior_t; depth h: h - 1 imagined steps with the replayed actions from the posterior
+        at t - h + 1, never across an episode start). Gradients reach the prior, the GRU, the
+        posterior it starts from and the heads."""
+        b, t = deter.shape[:2]
+        d, z = deter, self.rssm.sample(prior_logits)  # depth 1: [B, T, D], [B, T, S, K]
+        want = torch.randint(1, self.cfg.prior_rec_depth + 1, (b, t), device=deter.device)
+        ok = torch.ones(b, t, dtype=torch.bool, device=deter.device)  # depth h reachable at t
+        pick_d, pick_z = d, z
+        act = self.onehot(actions[:, :-1]).reshape(b * (t - 1), -1)  # action t-1 leads to step t
+        for h in range(2, self.cfg.prior_rec_depth + 1):
+            nd, nz, _ = self.rssm.img_step(
+                d[:, :-1].reshape(b * (t - 1), -1), z[:, :-1].reshape(b * (t - 1), *z.shape[2:]), act
+            )
+            # column 0 has no depth-h state: it keeps depth h-1's (and is marked unreachable)
+            d = torch.cat([d[:, :1], nd.reshape(b, t - 1, -1)], 1)
+            z = torch.cat([z[:, :1], nz.reshape(b, t - 1, *z.shape[2:])], 1)
+            ok = torch.cat([torch.zeros_like(ok[:, :1]), ok[:, :-1] & ~is_first[:, 1:]], 1)
+            use = (want >= h) & ok  # [B, T]
+            pick_d = torch.where(use[..., None], d, pick_d)
+            pick_z = torch.where(use[..., None, None], z, pick_z)
+        rec = self.train_fns["decode"](pick_d.reshape(b * t, -1), pick_z.reshape(b * t, -1), flat)
+        total = sum(v.reshape(b, t) for v in rec.values())
+        return total + self.value(self.reward, self.feat(pick_d, pick_z)).loss(reward.float())
 
     def _bc_loss(self, feat: torch.Tensor, actions: torch.Tensor, guided: torch.Tensor):
         """The actor's mean negative log-likelihood of the guide's actions on the guided steps of

@@ -127,6 +127,12 @@ class LossScales:
     # grid's posterior stayed within 4.4 nats of uniform and coded the state in small deviations
     # the prior did not learn to predict, so imagination lost the agent (docs/agent/README.md)
     post_ent: float = 0.0
+    # Reconstruction and reward scored on the one-step prior state (deter_t, a sample of the prior
+    # at t) as well as on the posterior (not in the reference; 0 = off), like PlaNet's
+    # overshooting for one step. Imagination reads only prior states, so this trains the prior
+    # to carry what the decoder and reward head read, which the KL alone did not enforce with
+    # ``rssm.latent: probs`` (docs/agent/README.md, "The probabilities latent imagines blind")
+    prior_rec: float = 0.0
 
 
 PRECISIONS = ("float32", "bfloat16")
@@ -160,6 +166,10 @@ class DreamerConfig:
     # the posterior comes to carry what the guide's choice depends on (the goal's bearing); off,
     # it trains the actor alone
     bc_to_world_model: bool = False
+    # loss_scales.prior_rec scores, at each step t, the prior state of a random depth h in
+    # 1..prior_rec_depth: h - 1 imagined steps (the replayed actions) from the posterior at t - h + 1,
+    # then the prior at t (PlaNet's observation overshooting, one depth drawn per step)
+    prior_rec_depth: int = 1
     # torch.compile the world model's training functions (encoder, decoder + losses, posterior step)
     compile: bool = False
     # the update's compute dtype: "bfloat16" runs matmuls and convolutions in bf16 under autocast
@@ -169,6 +179,10 @@ class DreamerConfig:
     def __post_init__(self):
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        if self.prior_rec_depth < 1 or self.prior_rec_depth > self.batch_length:
+            raise ValueError(
+                f"prior_rec_depth: expected 1..batch_length ({self.batch_length}), got {self.prior_rec_depth}"
+            )
 
 
 def presets() -> dict[str, dict]:
@@ -212,6 +226,8 @@ SCHEDULE_FIELDS = (
     "compile",
     "precision",
     "loss_scales.bc",
+    "loss_scales.prior_rec",
+    "prior_rec_depth",
     "bc_to_world_model",
 )
 

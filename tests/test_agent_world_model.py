@@ -101,6 +101,81 @@ def test_posterior_entropy_term_sharpens_the_posterior(latent):
     assert on["rep_ent"] < off["rep_ent"] - 1.0, (off["rep_ent"], on["rep_ent"])
 
 
+def prior_state_errors(agent: Dreamer, batch: dict) -> tuple[float, float]:
+    """Squared error of the decoded 'obs' and of the reward from the one-step prior state
+    (deter_t, prior probabilities at t), past each sequence's first step."""
+    with torch.no_grad():
+        flat = {k: batch[k].reshape(-1, *batch[k].shape[2:]) for k in TINY_SPEC}
+        tokens = agent.encoder(flat).reshape(4, 8, -1)
+        prev = torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1)
+        deter, _, _ = agent.rssm.observe(tokens, agent.onehot(prev), batch["is_first"])
+        stoch = agent.rssm.dist(agent.rssm.prior_logits(deter)).probs
+        pred = agent.decoder(deter.reshape(32, -1), stoch.reshape(32, -1))["obs"].reshape(4, 8, 2)
+        want = torch.sign(batch["obs"]) * torch.log1p(batch["obs"].abs())  # symlog by hand
+        rew = agent.value(agent.reward, agent.feat(deter, stoch)).pred()
+    obs_err = (pred - want)[:, 1:].square().sum(-1).mean()
+    return float(obs_err), float((rew - batch["reward"])[:, 1:].square().mean())
+
+
+def test_prior_reconstruction_term_makes_the_prior_state_decodable():
+    def train(scale: float) -> tuple[Dreamer, dict]:
+        torch.manual_seed(0)
+        overrides = ["opt.lr=3.0e-3", "opt.warmup=0", "rssm.latent=probs"]
+        agent = Dreamer(TINY_SPEC, 2, make_config("tiny", [*overrides, f"loss_scales.prior_rec={scale}"]))
+        for _ in range(150):
+            metrics = agent.train_step(tiny_batch(), imagine=False)
+        return agent, metrics
+
+    (off, off_m), (on, on_m) = train(0.0), train(1.0)
+    assert "loss/prior_rec" not in off_m and on_m["loss/prior_rec"] > 0.0
+    off_obs, off_rew = prior_state_errors(off, tiny_batch())
+    on_obs, on_rew = prior_state_errors(on, tiny_batch())
+    # measured: obs 3.07 -> 0.0015, reward 0.19 -> 0.0003 (seed 0)
+    assert on_obs < 0.1 * off_obs, (off_obs, on_obs)
+    assert on_rew < 0.1 * off_rew, (off_rew, on_rew)
+
+
+def test_prior_reconstruction_depth_matches_a_step_by_step_rollout():
+    """Each step t scores the prior min(h_t, reach) imagined steps deep, by hand with a loop."""
+    torch.manual_seed(0)
+    cfg = make_config("tiny", ["rssm.latent=probs", "loss_scales.prior_rec=1.0", "prior_rec_depth=3"])
+    agent = Dreamer(TINY_SPEC, 2, cfg)
+    batch = tiny_batch()
+    batch["is_first"][1, 4] = True  # an episode starts inside sequence 1
+    b, t = batch["is_first"].shape
+    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in TINY_SPEC}
+    prev = agent.onehot(torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1))
+    with torch.no_grad():
+        deter, _, _ = agent.rssm.observe(agent.encoder(flat).reshape(b, t, -1), prev, batch["is_first"])
+        prior_logits = agent.rssm.prior_logits(deter)
+        torch.manual_seed(5)
+        got = agent._prior_rec_loss(
+            deter, prior_logits, batch["action"], batch["is_first"], flat, batch["reward"]
+        )
+        torch.manual_seed(5)
+        want = torch.randint(1, 4, (b, t))
+    for i in range(b):
+        starts = [s for s in range(t) if s == 0 or batch["is_first"][i, s]]
+        for j in range(t):
+            episode_start = max(s for s in starts if s <= j)
+            h = min(int(want[i, j]), j - episode_start + 1)
+            with torch.no_grad():
+                d = deter[i, j - h + 1][None]
+                z = agent.rssm.dist(agent.rssm.prior_logits(d)).probs
+                for k in range(j - h + 1, j):
+                    d, z, _ = agent.rssm.img_step(d, z, agent.onehot(batch["action"][i, k][None]))
+                pred = agent.decoder(d, z.reshape(1, -1))
+                obs = {key: batch[key][i, j][None] for key in TINY_SPEC}
+                rec = sum(agent.decoder.losses(pred, obs).values())
+                rew = agent.value(agent.reward, agent.feat(d, z)).loss(batch["reward"][i, j][None])
+            assert float(got[i, j]) == pytest.approx(float(rec + rew), rel=1e-4, abs=1e-5), (i, j, h)
+
+
+def test_prior_reconstruction_depth_is_checked_by_name():
+    with pytest.raises(ValueError, match=r"prior_rec_depth: expected 1..batch_length"):
+        make_config("tiny", ["prior_rec_depth=0"])
+
+
 def test_full_update_with_images_changes_every_trained_module():
     torch.manual_seed(0)
     spec = {"image": ObsKey("image", (16, 16, 3)), "vec": ObsKey("vector", (3,))}
