@@ -206,7 +206,7 @@ class Dreamer(nn.Module):
         losses["rew"] = self.value(self.reward, feat).loss(batch["reward"].float())
         if cfg.loss_scales.prior_rec:
             losses["prior_rec"] = self._prior_rec_loss(
-                deter, prior_logits, actions, is_first, flat, batch["reward"]
+                deter, prior_logits, prevact, is_first, flat, batch["reward"]
             )
         con = 1.0 - batch["is_terminal"].float()
         if cfg.contdisc:
@@ -241,7 +241,7 @@ class Dreamer(nn.Module):
         metrics.update({f"loss/{k}": float(v.detach().mean()) for k, v in losses.items()})
         return total, metrics
 
-    def _prior_rec_loss(self, deter, prior_logits, actions, is_first, flat, reward) -> torch.Tensor:
+    def _prior_rec_loss(self, deter, prior_logits, prevact, is_first, flat, reward) -> torch.Tensor:
         """Reconstruction plus reward loss [B, T] of prior states, the states imagination reads:
         at step t the prior of a random depth h_t in 1..prior_rec_depth (depth 1: deter_t with
         z_t ~ prior_t; depth h: h - 1 imagined steps with the replayed actions from the posterior
@@ -252,7 +252,7 @@ class Dreamer(nn.Module):
         want = torch.randint(1, self.cfg.prior_rec_depth + 1, (b, t), device=deter.device)
         ok = torch.ones(b, t, dtype=torch.bool, device=deter.device)  # depth h reachable at t
         pick_d, pick_z = d, z
-        act = self.onehot(actions[:, :-1]).reshape(b * (t - 1), -1)  # action t-1 leads to step t
+        act = prevact[:, 1:].reshape(b * (t - 1), -1)  # one-hot action t-1, which leads to step t
         for h in range(2, self.cfg.prior_rec_depth + 1):
             nd, nz, _ = self.rssm.img_step(
                 d[:, :-1].reshape(b * (t - 1), -1), z[:, :-1].reshape(b * (t - 1), *z.shape[2:]), act

@@ -127,11 +127,11 @@ class LossScales:
     # grid's posterior stayed within 4.4 nats of uniform and coded the state in small deviations
     # the prior did not learn to predict, so imagination lost the agent (docs/agent/README.md)
     post_ent: float = 0.0
-    # Reconstruction and reward scored on the one-step prior state (deter_t, a sample of the prior
-    # at t) as well as on the posterior (not in the reference; 0 = off), like PlaNet's
-    # overshooting for one step. Imagination reads only prior states, so this trains the prior
-    # to carry what the decoder and reward head read, which the KL alone did not enforce with
-    # ``rssm.latent: probs`` (docs/agent/README.md, "The probabilities latent imagines blind")
+    # Reconstruction and reward scored on prior states as well as on the posterior (not in the
+    # reference; 0 = off): the one-step prior, or imagined steps up to ``prior_rec_depth`` deep
+    # (PlaNet's overshooting). Imagination reads only prior states, so this trains the prior to
+    # carry what the decoder and reward head read, which the KL alone did not enforce with
+    # ``rssm.latent: probs`` (docs/agent/README.md, "Scoring the prior's states")
     prior_rec: float = 0.0
 
 

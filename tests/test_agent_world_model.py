@@ -28,6 +28,17 @@ def tiny_batch(b=4, t=8):
     }
 
 
+def observe_batch(agent: Dreamer, batch: dict):
+    """The flat observations [B*T, ...], one-hot previous actions [B, T, A] and the posterior's
+    deter and stoch [B, T, ...] of ``batch``, without gradients."""
+    b, t = batch["is_first"].shape
+    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in TINY_SPEC}
+    prev = agent.onehot(torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1))
+    with torch.no_grad():
+        deter, stoch, _ = agent.rssm.observe(agent.encoder(flat).reshape(b, t, -1), prev, batch["is_first"])
+    return flat, prev, deter, stoch
+
+
 @pytest.mark.parametrize("latent", LATENTS)
 def test_tiny_world_model_overfits_tiny_replay(latent):
     torch.manual_seed(0)
@@ -42,11 +53,8 @@ def test_tiny_world_model_overfits_tiny_replay(latent):
     assert last["loss/rec/flag"] < 0.1 * first["loss/rec/flag"]
     assert last["loss/rew"] < 0.2 * first["loss/rew"]
     # reward head predicts the cycle's reward: 1 at phase 0, 0 elsewhere
+    _, _, deter, stoch = observe_batch(agent, batch)
     with torch.no_grad():
-        flat = {k: batch[k].reshape(-1, *batch[k].shape[2:]) for k in spec}
-        tokens = agent.encoder(flat).reshape(4, 8, -1)
-        prev = torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1)
-        deter, stoch, _ = agent.rssm.observe(tokens, agent.onehot(prev), batch["is_first"])
         pred = agent.value(agent.reward, agent.feat(deter, stoch)).pred()
     assert (pred - batch["reward"]).abs().max() < 0.25
 
@@ -104,11 +112,8 @@ def test_posterior_entropy_term_sharpens_the_posterior(latent):
 def prior_state_errors(agent: Dreamer, batch: dict) -> tuple[float, float]:
     """Squared error of the decoded 'obs' and of the reward from the one-step prior state
     (deter_t, prior probabilities at t), past each sequence's first step."""
+    _, _, deter, _ = observe_batch(agent, batch)
     with torch.no_grad():
-        flat = {k: batch[k].reshape(-1, *batch[k].shape[2:]) for k in TINY_SPEC}
-        tokens = agent.encoder(flat).reshape(4, 8, -1)
-        prev = torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1)
-        deter, _, _ = agent.rssm.observe(tokens, agent.onehot(prev), batch["is_first"])
         stoch = agent.rssm.dist(agent.rssm.prior_logits(deter)).probs
         pred = agent.decoder(deter.reshape(32, -1), stoch.reshape(32, -1))["obs"].reshape(4, 8, 2)
         want = torch.sign(batch["obs"]) * torch.log1p(batch["obs"].abs())  # symlog by hand
@@ -143,15 +148,11 @@ def test_prior_reconstruction_depth_matches_a_step_by_step_rollout():
     batch = tiny_batch()
     batch["is_first"][1, 4] = True  # an episode starts inside sequence 1
     b, t = batch["is_first"].shape
-    flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in TINY_SPEC}
-    prev = agent.onehot(torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1))
+    flat, prev, deter, _ = observe_batch(agent, batch)
     with torch.no_grad():
-        deter, _, _ = agent.rssm.observe(agent.encoder(flat).reshape(b, t, -1), prev, batch["is_first"])
         prior_logits = agent.rssm.prior_logits(deter)
         torch.manual_seed(5)
-        got = agent._prior_rec_loss(
-            deter, prior_logits, batch["action"], batch["is_first"], flat, batch["reward"]
-        )
+        got = agent._prior_rec_loss(deter, prior_logits, prev, batch["is_first"], flat, batch["reward"])
         torch.manual_seed(5)
         want = torch.randint(1, 4, (b, t))
     for i in range(b):
