@@ -56,6 +56,12 @@ class Head(nn.Module):
         return self.out(self.mlp(x))
 
 
+def held(module: nn.Module, *args: torch.Tensor):
+    """``module(*args)`` with its parameters detached: the gradient reaches the inputs only."""
+    params = {name: p.detach() for name, p in module.named_parameters()}
+    return torch.func.functional_call(module, params, args)
+
+
 class Dreamer(nn.Module):
     """DreamerV3 for dict observations (``spec``) and ``num_actions`` discrete actions."""
 
@@ -246,8 +252,12 @@ class Dreamer(nn.Module):
         at step t the prior of a random depth h_t in 1..prior_rec_depth (depth 1: deter_t with
         z_t ~ prior_t; depth h: h - 1 imagined steps with the replayed actions from the posterior
         at t - h + 1, never across an episode start). Gradients reach the prior, the GRU, the
-        posterior it starts from and the heads."""
+        posterior it starts from and the heads, less what ``prior_rec_trains`` leaves out."""
         b, t = deter.shape[:2]
+        trains = self.cfg.prior_rec_trains
+        if trains in ("prior+heads", "prior"):  # the posterior states the rollouts start from are detached
+            deter = deter.detach()
+            prior_logits = self.rssm.prior_logits(deter)
         d, z = deter, self.rssm.sample(prior_logits)  # depth 1: [B, T, D], [B, T, S, K]
         want = torch.randint(1, self.cfg.prior_rec_depth + 1, (b, t), device=deter.device)
         ok = torch.ones(b, t, dtype=torch.bool, device=deter.device)  # depth h reachable at t
@@ -264,9 +274,15 @@ class Dreamer(nn.Module):
             use = (want >= h) & ok  # [B, T]
             pick_d = torch.where(use[..., None], d, pick_d)
             pick_z = torch.where(use[..., None, None], z, pick_z)
-        rec = self.train_fns["decode"](pick_d.reshape(b * t, -1), pick_z.reshape(b * t, -1), flat)
-        total = sum(v.reshape(b, t) for v in rec.values())
-        return total + self.value(self.reward, self.feat(pick_d, pick_z)).loss(reward.float())
+        feat = self.feat(pick_d, pick_z)  # [B, T, F]
+        pick_d, pick_z = pick_d.reshape(b * t, -1), pick_z.reshape(b * t, -1)
+        if trains in ("prior+posterior", "prior"):  # the heads read the prior states, held
+            rec = self.decoder.losses(held(self.decoder, pick_d, pick_z), flat)
+            rew = TwoHot(held(self.reward, feat), self.bins)
+        else:
+            rec = self.train_fns["decode"](pick_d, pick_z, flat)
+            rew = self.value(self.reward, feat)
+        return sum(v.reshape(b, t) for v in rec.values()) + rew.loss(reward.float())
 
     def _bc_loss(self, feat: torch.Tensor, actions: torch.Tensor, guided: torch.Tensor):
         """The actor's mean negative log-likelihood of the guide's actions on the guided steps of

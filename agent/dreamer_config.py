@@ -136,6 +136,7 @@ class LossScales:
 
 
 PRECISIONS = ("float32", "bfloat16")
+PRIOR_REC_TRAINS = ("all", "prior+posterior", "prior+heads", "prior")
 
 
 @dataclass
@@ -170,6 +171,12 @@ class DreamerConfig:
     # 1..prior_rec_depth: h - 1 imagined steps (the replayed actions) from the posterior at t - h + 1,
     # then the prior at t (PlaNet's observation overshooting, one depth drawn per step)
     prior_rec_depth: int = 1
+    # What loss_scales.prior_rec trains besides the prior and the GRU's imagined steps: "all" (also
+    # the posterior the rollouts start from, and the decoder and reward head), "prior+posterior"
+    # (the heads held), "prior+heads" (the start states detached) or "prior" (both). On the pixel
+    # grid the posterior keeps the goal only where the heads are held, and imagination keeps the
+    # agent only where the posterior is trained (docs/agent/README.md, "What the prior score trains")
+    prior_rec_trains: str = "all"
     # torch.compile the world model's training functions (encoder, decoder + losses, posterior step)
     compile: bool = False
     # the update's compute dtype: "bfloat16" runs matmuls and convolutions in bf16 under autocast
@@ -179,6 +186,11 @@ class DreamerConfig:
     def __post_init__(self):
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        if self.prior_rec_trains not in PRIOR_REC_TRAINS:
+            raise ValueError(
+                f"prior_rec_trains: expected one of {', '.join(PRIOR_REC_TRAINS)}, "
+                f"got {self.prior_rec_trains!r}"
+            )
         if self.prior_rec_depth < 1 or self.prior_rec_depth > self.batch_length:
             raise ValueError(
                 f"prior_rec_depth: expected 1..batch_length ({self.batch_length}), got {self.prior_rec_depth}"
@@ -228,6 +240,7 @@ SCHEDULE_FIELDS = (
     "loss_scales.bc",
     "loss_scales.prior_rec",
     "prior_rec_depth",
+    "prior_rec_trains",
     "bc_to_world_model",
 )
 

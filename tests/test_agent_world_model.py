@@ -175,6 +175,72 @@ def test_prior_reconstruction_depth_matches_a_step_by_step_rollout():
 def test_prior_reconstruction_depth_is_checked_by_name():
     with pytest.raises(ValueError, match=r"prior_rec_depth: expected 1..batch_length"):
         make_config("tiny", ["prior_rec_depth=0"])
+    with pytest.raises(
+        ValueError,
+        match=r"prior_rec_trains: expected one of all, prior\+posterior, prior\+heads, prior, got 'dynamics'",
+    ):
+        make_config("tiny", ["prior_rec_trains=dynamics"])
+
+
+PARTS = (
+    "encoder",
+    "rssm.obs_mlp",
+    "rssm.obslogit",
+    "decoder",
+    "reward",
+    "rssm.img_mlp",
+    "rssm.priorlogit",
+    "rssm.dyngru",
+)
+TRAINED = {  # the parts each prior_rec_trains setting lets the term's gradient reach
+    "all": set(PARTS),
+    "prior+posterior": {
+        "encoder",
+        "rssm.obs_mlp",
+        "rssm.obslogit",
+        "rssm.img_mlp",
+        "rssm.priorlogit",
+        "rssm.dyngru",
+    },
+    "prior+heads": {"decoder", "reward", "rssm.img_mlp", "rssm.priorlogit", "rssm.dyngru"},
+    "prior": {"rssm.img_mlp", "rssm.priorlogit", "rssm.dyngru"},
+}
+
+
+def prior_rec_grads(trains: str, batch: dict) -> tuple[float, dict[str, float]]:
+    """The prior reconstruction loss of a fresh tiny model (depth 3) and its gradient norm per part."""
+    torch.manual_seed(0)
+    cfg = make_config(
+        "tiny",
+        ["rssm.latent=probs", "loss_scales.prior_rec=1.0", "prior_rec_depth=3", f"prior_rec_trains={trains}"],
+    )
+    agent = Dreamer(TINY_SPEC, 2, cfg)
+    b, t = batch["is_first"].shape
+    flat, prev, _, _ = observe_batch(agent, batch)
+    tokens = agent.encoder(flat).reshape(b, t, -1)  # with gradients this time
+    deter, _, _ = agent.rssm.observe(tokens, prev, batch["is_first"])
+    torch.manual_seed(5)
+    loss = agent._prior_rec_loss(
+        deter, agent.rssm.prior_logits(deter), prev, batch["is_first"], flat, batch["reward"]
+    )
+    loss.mean().backward()
+    norms = dict.fromkeys(PARTS, 0.0)
+    for name, p in agent.named_parameters():
+        part = next((q for q in PARTS if name.startswith(q + ".")), None)
+        if part is not None and p.grad is not None:
+            norms[part] += float(p.grad.norm())
+    return float(loss.detach().mean()), norms
+
+
+@pytest.mark.parametrize("trains", ["prior+posterior", "prior+heads", "prior"])
+def test_prior_reconstruction_trains_only_the_parts_it_is_set_to(trains):
+    """The same loss value as ``all``; its gradient reaches exactly the parts named for ``trains``."""
+    batch = tiny_batch()
+    loss_all, g_all = prior_rec_grads("all", batch)
+    loss, g = prior_rec_grads(trains, batch)
+    assert loss == pytest.approx(loss_all, rel=1e-5)
+    assert {part for part, n in g_all.items() if n > 0.0} == TRAINED["all"]
+    assert {part for part, n in g.items() if n > 0.0} == TRAINED[trains]
 
 
 def test_full_update_with_images_changes_every_trained_module():
