@@ -28,13 +28,13 @@ def tiny_batch(b=4, t=8):
     }
 
 
-def observe_batch(agent: Dreamer, batch: dict):
+def observe_batch(agent: Dreamer, batch: dict, grad: bool = False):
     """The flat observations [B*T, ...], one-hot previous actions [B, T, A] and the posterior's
-    deter and stoch [B, T, ...] of ``batch``, without gradients."""
+    deter and stoch [B, T, ...] of ``batch``, without gradients unless ``grad``."""
     b, t = batch["is_first"].shape
     flat = {k: batch[k].reshape(b * t, *batch[k].shape[2:]) for k in TINY_SPEC}
     prev = agent.onehot(torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1))
-    with torch.no_grad():
+    with torch.set_grad_enabled(grad):
         deter, stoch, _ = agent.rssm.observe(agent.encoder(flat).reshape(b, t, -1), prev, batch["is_first"])
     return flat, prev, deter, stoch
 
@@ -215,10 +215,7 @@ def prior_rec_grads(trains: str, batch: dict) -> tuple[float, dict[str, float]]:
         ["rssm.latent=probs", "loss_scales.prior_rec=1.0", "prior_rec_depth=3", f"prior_rec_trains={trains}"],
     )
     agent = Dreamer(TINY_SPEC, 2, cfg)
-    b, t = batch["is_first"].shape
-    flat, prev, _, _ = observe_batch(agent, batch)
-    tokens = agent.encoder(flat).reshape(b, t, -1)  # with gradients this time
-    deter, _, _ = agent.rssm.observe(tokens, prev, batch["is_first"])
+    flat, prev, deter, _ = observe_batch(agent, batch, grad=True)
     torch.manual_seed(5)
     loss = agent._prior_rec_loss(
         deter, agent.rssm.prior_logits(deter), prev, batch["is_first"], flat, batch["reward"]
