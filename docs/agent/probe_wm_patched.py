@@ -6,6 +6,7 @@
     PATCH=whiten    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=gumbel    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=average   python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=decprobs  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
 
 - ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
   to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
@@ -22,6 +23,11 @@
 - ``average``: the mean of ``SAMPLES`` (default 4) straight-through one-hot samples of each
   categorical: between the one-hot (1) and the probabilities (many). The sampling noise falls as
   1/sqrt(SAMPLES), and what the decoder can read stays bounded by the samples drawn.
+- ``decprobs``: the decoder reads the posterior's class probabilities, everything else (the GRU,
+  the reward and continue heads, the read-out of the probe) the straight-through one-hot sample.
+  The image loss then trains the posterior without sampling noise, as ``rssm.latent=probs`` does,
+  while the prior still has to predict a sampled code. The probe's ``rec_err`` figures are drawn
+  from the sample and so do not show what this decoder was trained on.
 
 The policy file of the run is loaded with the stock decoder (it only gives the observation spec).
 """
@@ -37,7 +43,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from avsn.agent import cnn, rssm, weights
+from avsn.agent import cnn, dreamer, rssm, weights
 from avsn.agent.nets import Linear
 
 PROJ, CHANNELS, LAYERS = 32, 32, 3  # the broadcast decoder's widths
@@ -120,10 +126,26 @@ def main() -> None:
             return dist.onehot_straight_through(index).mean(0)
 
         rssm.RSSM.sample = averaged
+    elif patch == "decprobs":
+        observe, init = rssm.RSSM.observe, dreamer.Dreamer.__init__
+
+        def observing(self, *args, **kwargs):
+            deter, stoch, logits = observe(self, *args, **kwargs)
+            self.last_probs = self.dist(logits).probs  # [B, T, S, K], the pass the decoder follows
+            return deter, stoch, logits
+
+        def reading_probs(self, *args, **kwargs):
+            init(self, *args, **kwargs)
+            decode = self.train_fns["decode"]
+            self.train_fns["decode"] = lambda deter, stoch, obs: decode(
+                deter, self.rssm.last_probs.reshape(stoch.shape), obs
+            )
+
+        rssm.RSSM.observe, dreamer.Dreamer.__init__ = observing, reading_probs
     elif patch == "whiten":
         rssm.image_loss = whitened_image_loss(sys.argv[1])
     else:
-        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel, average or whiten")
+        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel, average, decprobs or whiten")
     probe = Path(__file__).with_name("probe_wm_only.py")
     sys.argv = [str(probe), *sys.argv[1:]]
     runpy.run_path(str(probe), run_name="__main__")
