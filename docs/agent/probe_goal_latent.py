@@ -92,11 +92,16 @@ def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[st
     model.eval()
     b, t = batch["is_first"].shape
     flat, tokens, deter, stoch = observe(model, batch, encode)
-    tokens = tokens.reshape(b * t, -1)  # [B*T, E]
     feat = model.feat(deter, stoch).reshape(b * t, -1)  # [B*T, F]
     rec = model.decoder(deter.reshape(b * t, -1), stoch.reshape(b * t, -1))["image"]  # [N,H,W,3]
     model.train(was_training)
-    img = flat["image"].numpy()
+    return goal_scores(flat["image"].numpy(), tokens.reshape(b * t, -1), feat, rec)
+
+
+def goal_scores(img: np.ndarray, tokens: torch.Tensor, feat: torch.Tensor, rec: torch.Tensor) -> dict:
+    """:func:`latent_report` from any world model's outputs on the frames ``img`` [N,H,W,3] uint8:
+    the encoder's output ``tokens`` [N,E], the posterior feature ``feat`` [N,F] and the
+    reconstruction ``rec`` [N,H,W,3] in [0, 1] (probe_wm_sheeprl.py scores sheeprl's with it)."""
     goal_px, agent_px = (img == GOAL_RGB).all(-1), (img == AGENT_RGB).all(-1)
     goal, agent = cells(goal_px), cells(agent_px)
     ok = (goal >= 0) & (agent >= 0)  # the agent is yellow on the goal at the end of an episode
@@ -105,7 +110,7 @@ def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[st
         for name, x in (("encoder", tokens), ("posterior", feat)):
             for what, y in (("goal", goal), ("agent", agent)):
                 out[f"{name}_{what}_acc"] = round(readout_accuracy(x[ok], y[ok]), 2)
-    err = ((rec - flat["image"].float() / 255.0) ** 2).sum(-1)  # [N,H,W]
+    err = ((rec - torch.from_numpy(img).float() / 255.0) ** 2).sum(-1)  # [N,H,W]
     out["rec_err"] = round(float(err.sum((1, 2)).mean()), 2)
     out["rec_err_goal"] = round(float(err[torch.from_numpy(goal_px)].sum() / len(err)), 2)
     out["rec_err_agent"] = round(float(err[torch.from_numpy(agent_px)].sum() / len(err)), 2)

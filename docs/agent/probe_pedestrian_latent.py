@@ -34,7 +34,7 @@ import torch
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).parent))
-from probe_goal_latent import readout_accuracy
+from probe_goal_latent import observe, readout_accuracy
 
 from avsn.agent.dreamer import Dreamer
 from avsn.agent.dreamer_config import make_config
@@ -110,8 +110,6 @@ def batch_at(data: dict[str, np.ndarray], starts: np.ndarray, length: int) -> di
 
 @torch.no_grad()
 def report(model, batch, visible, third, box_mask) -> dict:
-    from probe_goal_latent import observe
-
     model.eval()
     b, t = batch["is_first"].shape
     flat, tokens, deter, stoch = observe(model, batch)

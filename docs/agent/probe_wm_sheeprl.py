@@ -37,7 +37,7 @@ from sheeprl.utils.fabric import update
 from sheeprl.utils.utils import dotdict
 
 sys.path.insert(0, str(Path(__file__).parent))
-from probe_goal_latent import AGENT_RGB, GOAL_RGB, cells, probe_batch, readout_accuracy
+from probe_goal_latent import goal_scores, probe_batch
 
 from avsn.agent.replay import Replay
 from avsn.agent.weights import load_policy_file
@@ -102,21 +102,7 @@ def report(world_model, cfg, probe: dict[str, np.ndarray]) -> dict:
     tokens = world_model.encoder({"rgb": data["rgb"].float() / 255.0 - 0.5})
     rec = world_model.observation_model(latents)["rgb"]  # [T, B, 3, H, W] in [0, 1]
     img = probe["image"].reshape(b * t, *probe["image"].shape[2:])  # [N, H, W, 3]
-    goal_px, agent_px = (img == GOAL_RGB).all(-1), (img == AGENT_RGB).all(-1)
-    goal, agent = cells(goal_px), cells(agent_px)
-    ok = (goal >= 0) & (agent >= 0)
-    out: dict = {"frames": int(ok.sum())}
-    with torch.enable_grad():
-        for name, x in (("encoder", flat(tokens)), ("posterior", flat(latents))):
-            for what, y in (("goal", goal), ("agent", agent)):
-                out[f"{name}_{what}_acc"] = round(readout_accuracy(x[ok], y[ok]), 2)
-    rec = flat(rec).permute(0, 2, 3, 1)  # [N, H, W, 3]
-    err = ((rec - torch.from_numpy(img).float() / 255.0) ** 2).sum(-1)
-    out["rec_err"] = round(float(err.sum((1, 2)).mean()), 2)
-    out["rec_err_goal"] = round(float(err[torch.from_numpy(goal_px)].sum() / len(err)), 2)
-    out["rec_err_agent"] = round(float(err[torch.from_numpy(agent_px)].sum() / len(err)), 2)
-    out["goal_colour_drawn"] = (rec[torch.from_numpy(goal_px)].mean(0) * 255).round().int().tolist()
-    return out
+    return goal_scores(img, flat(tokens), flat(latents), flat(rec).permute(0, 2, 3, 1))
 
 
 def main() -> None:
