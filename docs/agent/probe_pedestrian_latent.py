@@ -3,22 +3,24 @@ probe_wm_only.py) on the AVSN observation (used in README.md here, "Pedestrians 
 posterior").
 
     python docs/agent/probe_pedestrian_latent.py collect DATA.npz --steps 6000 [--world inspection]
+        [--heat none|attention]
     python docs/agent/probe_pedestrian_latent.py train DATA.npz 1500 [KEY=VALUE ...]
 
 ``collect`` drives ``goal_seek_scan`` (it sweeps the five windows, so pedestrians pass through
 the view from every side) in ``AVSNEnv`` with the world's own pedestrians, no heat source (the
-first curriculum stages), and stores the observations, actions and rewards with one label per
+first curriculum stages) unless ``--heat attention`` (the full condition's heat vector and heat
+channel), and stores the observations, actions and rewards with one label per
 frame from the detections drawn into the fused image: whether a person box is in view, and the
 horizontal third of the largest box's centre (left, middle, right).
 
 ``train`` fits a fresh world model of the ``avsn`` preset (``KEY=VALUE`` overrides it) on
 batches of 16 x 32 steps sampled from those frames, alone (``Dreamer.train_step(imagine=False)``:
-no actor, no imagination), and every 250 updates prints one JSON line on a fixed probe batch of
-later frames: the held-out accuracy of linear read-outs of the two labels from the encoder's
-output and from the posterior feature (deter ++ stoch), on frames drawn so that every class is
-equally frequent (chance 0.5 and 0.33: most frames have no person in view), and the
-reconstruction's squared error of channel 0 (grayscale, -1 inside person boxes) on person-box
-pixels and elsewhere.
+no actor, no imagination). Before training and every 250 updates it prints one JSON line on a
+fixed probe batch of later frames: the held-out accuracy of linear read-outs of the two labels
+from the encoder's output, from the posterior feature (deter ++ stoch) and from the raw heat
+vector, on frames drawn so that every class is equally frequent (chance 0.5 and 0.33: most frames
+have no person in view), and the reconstruction's squared error of channel 0 (grayscale, -1
+inside person boxes) on person-box pixels and elsewhere.
 """
 
 from __future__ import annotations
@@ -62,7 +64,8 @@ def frame_labels(boxes: np.ndarray) -> tuple[int, int, np.ndarray]:
 
 
 def collect(args) -> None:
-    env = AVSNEnv(args.world, heat="none")
+    torch.set_num_threads(1)  # the attention heat's model runs here; one core, as in training
+    env = AVSNEnv(args.world, heat=args.heat)
     policy = load_policy("goal_seek_scan")
     store = {k: [] for k in (*OBS_KEYS, "action", "reward", "is_first", "visible", "third", "box_mask")}
     obs, info = env.reset(seed=args.seed)
@@ -124,8 +127,11 @@ def report(model, batch, visible, third, box_mask) -> dict:
     seen = np.flatnonzero(third >= 0)
     pick_third = seen[balanced(third[seen], rng)]
     out["balanced_frames"] = [len(pick_visible), len(pick_third)]
+    # the raw heat vector, the input that carries the attention model's view of the pedestrians
+    # (all zeros without heat: chance)
+    heat = flat["heat_vector"].float()
     with torch.enable_grad():
-        for name, x in (("encoder", tokens.reshape(b * t, -1)), ("posterior", feat)):
+        for name, x in (("encoder", tokens.reshape(b * t, -1)), ("posterior", feat), ("heat_vector", heat)):
             out[f"{name}_visible_acc"] = round(readout_accuracy(x[pick_visible], visible[pick_visible]), 2)
             out[f"{name}_third_acc"] = round(readout_accuracy(x[pick_third], third[pick_third]), 2)
     box = torch.from_numpy(box_mask)
@@ -142,7 +148,7 @@ def train(args) -> None:
     with np.load(args.data) as f:
         data = {k: f[k] for k in f.files}
     n = len(data["action"])
-    env = AVSNEnv("inspection", heat="none")  # only for the observation space
+    env = AVSNEnv("inspection", heat="none")  # only for the observation space (the same with heat)
     spec = obs_spec(env.observation_space)
     env.close()
     model = Dreamer(spec, 180, make_config("avsn", args.overrides))
@@ -155,12 +161,18 @@ def train(args) -> None:
     box_mask = np.unpackbits(data["box_mask"][idx], axis=-1)[:, : FUSED_SIZE_PX**2]
     box_mask = box_mask.reshape(-1, FUSED_SIZE_PX, FUSED_SIZE_PX).astype(bool)
     t0 = time.time()
-    for update in range(1, args.updates + 1):
-        metrics = model.train_step(batch_at(data, rng.integers(0, split - length, 16), length), imagine=False)
+    for update in range(args.updates + 1):  # update 0: the untrained model's read-outs
+        if update:
+            batch = batch_at(data, rng.integers(0, split - length, 16), length)
+            metrics = model.train_step(batch, imagine=False)
         if update % 250 == 0 or update == args.updates:
             line = {"overrides": args.overrides, "updates": update, "wall_s": round(time.time() - t0)}
-            line["loss/rec/fused_image"] = round(metrics["loss/rec/fused_image"], 2)
-            line.update(report(model, probe, visible, third, box_mask))
+            if update:
+                line["loss/rec/fused_image"] = round(metrics["loss/rec/fused_image"], 2)
+            # the line before any update leaves the training's random draws as they were, so that
+            # the later lines are those of the runs logged before it was added
+            with torch.random.fork_rng(enabled=update == 0):
+                line.update(report(model, probe, visible, third, box_mask))
             print(json.dumps(line), flush=True)
 
 
@@ -172,6 +184,7 @@ def main() -> None:
     c.add_argument("--steps", type=int, default=6000)
     c.add_argument("--world", default="inspection")
     c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--heat", default="none", help="the heat source (none, attention)")
     t = sub.add_parser("train")
     t.add_argument("data")
     t.add_argument("updates", type=int)

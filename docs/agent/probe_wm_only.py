@@ -2,13 +2,14 @@
 the goal (used in README.md here).
 
     python docs/agent/probe_wm_only.py runs/griddense_v3_s0 1500 [KEY=VALUE ...] [--goal-rgb R,G,B
-        [--repaint both|input|target]] [--hide-agent | --hide-agent-for N]
+        [--repaint both|input|target]] [--hide-agent | --hide-agent-for N] [--preset size12m]
 
-The world model of the v2/v3 command (size1m, batch 16 x 32, lr 1e-4, 3-stage CNN), changed by
-the ``KEY=VALUE`` overrides, trains on batches sampled from the run's ``replay.npz`` (no actor, no
-critic, no imagination: ``Dreamer.train_step(imagine=False)``). Every 250 updates it prints one JSON
-line with :func:`probe_goal_latent.latent_report` on a fixed batch: can the goal's cell be read
-from the posterior, and how much of the reconstruction error is on the goal's pixels.
+The world model of the v2/v3 command (size1m unless ``--preset``; batch 16 x 32, lr 1e-4, 3-stage
+CNN), changed by the ``KEY=VALUE`` overrides, trains on batches sampled from the run's
+``replay.npz`` (no actor, no critic, no imagination: ``Dreamer.train_step(imagine=False)``).
+Before the first update and every 250 updates it prints one JSON line with
+:func:`probe_goal_latent.latent_report` on a fixed batch: can the goal's cell be read from the
+posterior, and how much of the reconstruction error is on the goal's pixels.
 ``--goal-rgb`` first repaints the goal in every replayed frame: a diagnostic of the goal's contrast
 against the floor (the environment is not changed). ``--repaint input`` shows the new colour to the
 encoder only (the decoder's target keeps the green goal), ``--repaint target`` the other way round.
@@ -73,6 +74,7 @@ def main() -> None:
     ap.add_argument("run", help="a PixelGoalGridDense-v1 run folder (policy.pt, replay.npz)")
     ap.add_argument("updates", type=int)
     ap.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="world-model settings")
+    ap.add_argument("--preset", default="size1m", help="the size preset the overrides apply to")
     ap.add_argument(
         "--hide-agent",
         action="store_true",
@@ -113,7 +115,7 @@ def main() -> None:
         images = replay.data["image"]  # [E, slots, H, W, 3]
         images[(images == green).all(-1)] = args.goal_rgb
         probe_goal_latent.GOAL_RGB = args.goal_rgb  # the read-out finds the goal by its colour
-    model = Dreamer(spec, 4, make_config("size1m", V3 + args.overrides))
+    model = Dreamer(spec, 4, make_config(args.preset, V3 + args.overrides))
     start = 0
     if args.load:  # our own --save file (optimizer state included): a full unpickle
         saved = torch.load(args.load, weights_only=False)
@@ -130,20 +132,26 @@ def main() -> None:
     if args.hide_agent or args.hide_agent_for:
         model.train_fns["decode"] = lambda deter, stoch, obs: decode(deter, stoch, paint(obs))
     probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
-    for update in range(start + 1, start + args.updates + 1):
-        batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
-        metrics = model.train_step(batch, imagine=False)
+    for update in range(start, start + args.updates + 1):  # the first line: before this run's updates
+        if update > start:
+            batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
+            metrics = model.train_step(batch, imagine=False)
         if update == args.hide_agent_for:
             model.train_fns["decode"] = decode
-        if update % 250 == 0 or update == start + args.updates:
-            line = {"overrides": args.overrides, "goal_rgb": args.goal_rgb, "repaint": args.repaint}
+        if update == start or update % 250 == 0 or update == start + args.updates:
+            line = {"preset": args.preset, "overrides": args.overrides, "goal_rgb": args.goal_rgb}
+            line["repaint"] = args.repaint
             line["hide_agent"] = args.hide_agent
             line["hide_agent_for"] = args.hide_agent_for
             line.update({"load": args.load, "freeze": args.freeze} if args.load or args.freeze else {})
             line["updates"] = update
             line["wall_s"] = round(time.time() - t0)
-            line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
-            line.update(latent_report(model, probe, model.train_fns["encode"]))
+            if update > start:
+                line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
+            # the line before any update leaves the training's random draws as they were, so that
+            # the later lines are those of the runs logged before it was added
+            with torch.random.fork_rng(enabled=update == start):
+                line.update(latent_report(model, probe, model.train_fns["encode"]))
             print(json.dumps(line), flush=True)
     if args.save:
         torch.save({"model": model.state_dict(), "opt": model.opt.state_dict(), "update": update}, args.save)

@@ -7,6 +7,7 @@
     PATCH=gumbel    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=average   python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=decprobs  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=sharpinit python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
 
 - ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
   to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
@@ -28,6 +29,10 @@
   The image loss then trains the posterior without sampling noise, as ``rssm.latent=probs`` does,
   while the prior still has to predict a sampled code. The probe's ``rec_err`` figures are drawn
   from the sample and so do not show what this decoder was trained on.
+- ``sharpinit``: the posterior's logit layer starts ``SCALE`` (default 10) times larger, so that
+  the untrained posterior already commits to a class per categorical: its one-hot sample is then
+  close to a fixed function of the input (a random code of the whole frame) instead of noise, as
+  the probabilities are from the start. Training is unchanged.
 
 The policy file of the run is loaded with the stock decoder (it only gives the observation spec).
 """
@@ -142,10 +147,19 @@ def main() -> None:
             )
 
         rssm.RSSM.observe, dreamer.Dreamer.__init__ = observing, reading_probs
+    elif patch == "sharpinit":
+        scale, init = float(os.environ.get("SCALE", "10")), dreamer.Dreamer.__init__
+
+        def sharpened(self, *args, **kwargs):
+            init(self, *args, **kwargs)
+            with torch.no_grad():
+                self.rssm.obslogit.weight.mul_(scale)
+
+        dreamer.Dreamer.__init__ = sharpened
     elif patch == "whiten":
         rssm.image_loss = whitened_image_loss(sys.argv[1])
     else:
-        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel, average, decprobs or whiten")
+        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel, average, decprobs, sharpinit or whiten")
     probe = Path(__file__).with_name("probe_wm_only.py")
     sys.argv = [str(probe), *sys.argv[1:]]
     runpy.run_path(str(probe), run_name="__main__")
