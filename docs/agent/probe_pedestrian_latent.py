@@ -43,7 +43,7 @@ from avsn.agent.dreamer_config import make_config
 from avsn.agent.policy import load_policy
 from avsn.agent.spaces import obs_spec
 from avsn.command import policy_inputs
-from avsn.envs.env import AVSNEnv
+from avsn.envs.env import AVSNEnv, observation_space
 from avsn.limits import FUSED_SIZE_PX
 
 OBS_KEYS = ("fused_image", "heat_vector", "imu", "target", "velocities", "vis_window")
@@ -148,9 +148,7 @@ def train(args) -> None:
     with np.load(args.data) as f:
         data = {k: f[k] for k in f.files}
     n = len(data["action"])
-    env = AVSNEnv("inspection", heat="none")  # only for the observation space (the same with heat)
-    spec = obs_spec(env.observation_space)
-    env.close()
+    spec = obs_spec(observation_space())  # every world's and heat source's
     model = Dreamer(spec, 180, make_config("avsn", args.overrides))
     # the last fifth of the frames is the probe's; training samples the rest
     split, length, rng = int(n * 0.8), 32, np.random.default_rng(0)
