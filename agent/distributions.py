@@ -7,6 +7,9 @@
   and critic heads predict a softmax over 255 bins placed at symexp(linspace(-20, 20)); the loss is the
   cross-entropy to the two-hot encoding of the target, the prediction the probability-weighted bin
   mean (paper section 2, "Robust predictions").
+- :class:`Gaussian`, the diagonal Gaussian of the ``rssm.latent: gaussian`` option (PlaNet's and
+  DreamerV1's latent, not the reference's): the same ``kl`` and ``entropy`` per group as
+  :class:`Categorical`, and a reparameterized sample.
 - :func:`binary_logp`, the continue head's Bernoulli.
 """
 
@@ -142,6 +145,30 @@ class Categorical:
 
     def max_entropy(self) -> float:
         return math.log(self.logits.shape[-1])
+
+
+class Gaussian:
+    """Diagonal Gaussian over the last axis of ``params`` [..., 2M]: M means, then M raw
+    deviations mapped to ``softplus(raw) + min_std`` (DreamerV1's floor keeps the KL finite and
+    the sample noisy enough that the prior must predict what it carries)."""
+
+    def __init__(self, params: torch.Tensor, min_std: float):
+        self.mean, raw = at_least_float32(params).chunk(2, -1)
+        self.std = F.softplus(raw) + min_std
+
+    def rsample(self, generator: torch.Generator | None = None) -> torch.Tensor:
+        """``mean + std * noise`` [..., M], differentiable in the parameters."""
+        noise = torch.randn(self.mean.shape, generator=generator, device=self.mean.device)
+        return self.mean + self.std * noise
+
+    def entropy(self) -> torch.Tensor:
+        return (0.5 * math.log(2 * math.pi * math.e) + torch.log(self.std)).sum(-1)
+
+    def kl(self, other: Gaussian) -> torch.Tensor:
+        """KL(self || other), summed over the last axis."""
+        ratio = (self.std / other.std).square()
+        gap = ((self.mean - other.mean) / other.std).square()
+        return 0.5 * (ratio + gap - 1.0 - torch.log(ratio)).sum(-1)
 
 
 def sample_unimix(

@@ -276,13 +276,16 @@ class Dreamer(nn.Module):
             pick_z = torch.where(use[..., None, None], z, pick_z)
         feat = self.feat(pick_d, pick_z)  # [B, T, F]
         pick_d, pick_z = pick_d.reshape(b * t, -1), pick_z.reshape(b * t, -1)
-        if trains in ("prior+posterior", "prior"):  # the heads read the prior states, held
+        heads_held = trains in ("prior+posterior", "prior")  # the heads read the prior states, held
+        rew = TwoHot(held(self.reward, feat), self.bins) if heads_held else self.value(self.reward, feat)
+        loss = rew.loss(reward.float())  # [B, T]
+        if self.cfg.prior_rec_scores == "reward":
+            return loss
+        if heads_held:
             rec = self.decoder.losses(held(self.decoder, pick_d, pick_z), flat)
-            rew = TwoHot(held(self.reward, feat), self.bins)
         else:
             rec = self.train_fns["decode"](pick_d, pick_z, flat)
-            rew = self.value(self.reward, feat)
-        return sum(v.reshape(b, t) for v in rec.values()) + rew.loss(reward.float())
+        return sum(v.reshape(b, t) for v in rec.values()) + loss
 
     def _bc_loss(self, feat: torch.Tensor, actions: torch.Tensor, guided: torch.Tensor):
         """The actor's mean negative log-likelihood of the guide's actions on the guided steps of

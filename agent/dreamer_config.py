@@ -16,7 +16,7 @@ import yaml
 
 from avsn.config import ConfigError, from_dict, override, to_dict
 
-LATENTS = ("onehot", "probs")
+LATENTS = ("onehot", "probs", "gaussian")
 
 
 @dataclass
@@ -32,10 +32,12 @@ class RSSMConfig:
     obslayers: int = 1
     dynlayers: int = 1
     # What the stochastic state z is: "onehot", a straight-through one-hot sample (the reference),
-    # or "probs", the (unimix) class probabilities themselves, with no sampling and the exact
-    # gradient. Beside a learned agent, the pixel grid's goal is only learned with "probs"
-    # (docs/agent/README.md, "Why the level stays near 0.6").
+    # "probs", the (unimix) class probabilities themselves, with no sampling and the exact
+    # gradient, or "gaussian", a reparameterized sample of ``stoch x classes`` diagonal Gaussians
+    # (PlaNet's and DreamerV1's latent; deviations ``softplus + min_std``). Beside a learned agent,
+    # the pixel grid's goal is lost by "onehot" (docs/agent/README.md, "Why the level stays near 0.6").
     latent: str = "onehot"
+    min_std: float = 0.1  # "gaussian" only
 
     def __post_init__(self):
         if self.latent not in LATENTS:
@@ -137,6 +139,7 @@ class LossScales:
 
 PRECISIONS = ("float32", "bfloat16")
 PRIOR_REC_TRAINS = ("all", "prior+posterior", "prior+heads", "prior")
+PRIOR_REC_SCORES = ("decoder+reward", "reward")
 
 
 @dataclass
@@ -177,6 +180,10 @@ class DreamerConfig:
     # grid the posterior keeps the goal only where the heads are held, and imagination keeps the
     # agent only where the posterior is trained (docs/agent/README.md, "What the prior score trains")
     prior_rec_trains: str = "all"
+    # What loss_scales.prior_rec scores on the prior states: "decoder+reward" (every decoder key's
+    # loss and the reward's) or "reward" alone (MuZero's value-equivalent model: the decoder is only
+    # ever trained on the posterior, so it need not learn to draw what the prior does not carry)
+    prior_rec_scores: str = "decoder+reward"
     # torch.compile the world model's training functions (encoder, decoder + losses, posterior step)
     compile: bool = False
     # the update's compute dtype: "bfloat16" runs matmuls and convolutions in bf16 under autocast
@@ -190,6 +197,11 @@ class DreamerConfig:
             raise ValueError(
                 f"prior_rec_trains: expected one of {', '.join(PRIOR_REC_TRAINS)}, "
                 f"got {self.prior_rec_trains!r}"
+            )
+        if self.prior_rec_scores not in PRIOR_REC_SCORES:
+            raise ValueError(
+                f"prior_rec_scores: expected one of {', '.join(PRIOR_REC_SCORES)}, "
+                f"got {self.prior_rec_scores!r}"
             )
         if self.prior_rec_depth < 1 or self.prior_rec_depth > self.batch_length:
             raise ValueError(
@@ -241,6 +253,7 @@ SCHEDULE_FIELDS = (
     "loss_scales.prior_rec",
     "prior_rec_depth",
     "prior_rec_trains",
+    "prior_rec_scores",
     "bc_to_world_model",
 )
 

@@ -6,7 +6,8 @@ paper's section 2 ("World model learning"):
 - deterministic state h (``deter``) updated by a block-diagonal GRU (``blocks`` groups, each seeing
   the whole previous stochastic state and action through shared input projections);
 - stochastic state z (``stoch`` categoricals of ``classes`` classes) with 1% unimix and
-  straight-through one-hot samples (or, as an option, the class probabilities themselves);
+  straight-through one-hot samples (or, as options, the class probabilities themselves, or
+  ``stoch x classes`` diagonal Gaussians, whose parameters are twice as wide);
   posterior q(z | h, tokens), prior p(z | h);
 - encoder: symlog'd vectors and one-hot discrete keys into an MLP, images (uint8, /255 - 0.5) into a
   CNN (:mod:`.cnn`: the reference's stride-1 convolutions + 2x2 max pooling, or the 2023 paper's
@@ -27,7 +28,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from .cnn import ConvDecoder, ConvEncoder
-from .distributions import Categorical, sample_unimix
+from .distributions import Categorical, Gaussian, sample_unimix
 from .dreamer_config import DecoderConfig, EncoderConfig, RSSMConfig
 from .nets import MLP, BlockLinear, DenseNormAct, Linear, RMSNorm, symlog
 from .spaces import ObsKey
@@ -154,6 +155,8 @@ class RSSM(nn.Module):
         d, hid, g = cfg.deter, cfg.hidden, cfg.blocks
         self.num_actions = num_actions
         self.stoch_flat = cfg.stoch * cfg.classes
+        # per group of the stochastic state: its K logits, or K means and K deviations
+        self.params_per_group = 2 * cfg.classes if cfg.latent == "gaussian" else cfg.classes
         self.dynin0 = DenseNormAct(d, hid)
         self.dynin1 = DenseNormAct(self.stoch_flat, hid)
         self.dynin2 = DenseNormAct(num_actions, hid)
@@ -165,9 +168,9 @@ class RSSM(nn.Module):
         self.dynhid = nn.Sequential(*hidden)
         self.dyngru = BlockLinear(width, 3 * d, g)
         self.obs_mlp = MLP(d + token_dim, cfg.obslayers, hid)
-        self.obslogit = Linear(self.obs_mlp.out_features, self.stoch_flat)
+        self.obslogit = Linear(self.obs_mlp.out_features, cfg.stoch * self.params_per_group)
         self.img_mlp = MLP(d, cfg.imglayers, hid)
-        self.priorlogit = Linear(self.img_mlp.out_features, self.stoch_flat)
+        self.priorlogit = Linear(self.img_mlp.out_features, cfg.stoch * self.params_per_group)
 
     @property
     def feat_dim(self) -> int:
@@ -179,12 +182,18 @@ class RSSM(nn.Module):
         stoch = torch.zeros(batch, self.cfg.stoch, self.cfg.classes, device=dev)
         return deter, stoch
 
-    def dist(self, logits: torch.Tensor) -> Categorical:
+    def dist(self, logits: torch.Tensor) -> Categorical | Gaussian:
+        """The distribution of the stochastic state given its parameters [..., S, P]."""
+        if self.cfg.latent == "gaussian":
+            return Gaussian(logits, self.cfg.min_std)
         return Categorical(logits, self.cfg.unimix)
 
     def sample(self, logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
         """The stochastic state [N, S, K]: a straight-through one-hot sample of the unimix
-        categoricals, or their probabilities when ``rssm.latent="probs"``."""
+        categoricals, their probabilities when ``rssm.latent="probs"``, or the Gaussians'
+        reparameterized sample when ``rssm.latent="gaussian"``."""
+        if self.cfg.latent == "gaussian":
+            return self.dist(logits).rsample(generator).to(logits.dtype)
         if self.cfg.latent == "probs":
             return self.dist(logits).probs
         if not torch.is_grad_enabled():  # imagination and acting: no straight-through needed
@@ -212,7 +221,7 @@ class RSSM(nn.Module):
 
     def prior_logits(self, deter: torch.Tensor) -> torch.Tensor:
         return self.priorlogit(self.img_mlp(deter)).reshape(
-            *deter.shape[:-1], self.cfg.stoch, self.cfg.classes
+            *deter.shape[:-1], self.cfg.stoch, self.params_per_group
         )
 
     def obs_step(self, deter, stoch, prev_action, token, is_first, generator=None):
@@ -222,7 +231,7 @@ class RSSM(nn.Module):
         stoch = stoch * keep[:, :, None]
         deter = self.core(deter, stoch, prev_action)
         logits = self.obslogit(self.obs_mlp(torch.cat([deter, token], -1)))
-        logits = logits.reshape(-1, self.cfg.stoch, self.cfg.classes)
+        logits = logits.reshape(-1, self.cfg.stoch, self.params_per_group)
         return deter, self.sample(logits, generator), logits
 
     def img_step(self, deter, stoch, action):

@@ -1,11 +1,11 @@
-"""Two-hot, symlog, unimix and KL pieces of DreamerV3 against hand-computed values."""
+"""Two-hot, symlog, unimix, Gaussian and KL pieces of DreamerV3 against hand-computed values and torch."""
 
 import math
 
 import pytest
 import torch
 
-from avsn.agent.distributions import Categorical, TwoHot, symexp_bins, twohot_encode
+from avsn.agent.distributions import Categorical, Gaussian, TwoHot, symexp_bins, twohot_encode
 from avsn.agent.nets import symexp, symlog
 from avsn.agent.returns import kl_free_bits
 
@@ -112,3 +112,19 @@ def test_both_samplers_draw_the_unimix_probabilities():
         tol = 5 * torch.sqrt(probs * (1 - probs) / draws.numel()).double()
         assert torch.all((freq - probs.double()).abs() < tol), (freq, probs)
     assert probs[4] > 0.0019  # the -50 logit keeps its 0.2% unimix share
+
+
+def test_gaussian_kl_entropy_and_sample_match_torch_distributions():
+    from torch.distributions import Normal, kl_divergence
+
+    torch.manual_seed(0)
+    a, b = Gaussian(torch.randn(5, 3, 8), 0.1), Gaussian(torch.randn(5, 3, 8), 0.1)
+    assert a.mean.shape == a.std.shape == (5, 3, 4) and bool((a.std > 0.1).all())
+    want = kl_divergence(Normal(a.mean, a.std), Normal(b.mean, b.std)).sum(-1)
+    assert torch.allclose(a.kl(b), want, atol=1e-5)
+    assert torch.allclose(a.entropy(), Normal(a.mean, a.std).entropy().sum(-1), atol=1e-5)
+    params = torch.zeros(20000, 2, requires_grad=True)  # mean 0, std softplus(0) + 0.1
+    z = Gaussian(params, 0.1).rsample()
+    assert abs(float(z.detach().std()) - (math.log(2.0) + 0.1)) < 0.01
+    z.sum().backward()  # reparameterized: d z / d mean = 1
+    assert torch.allclose(params.grad[:, 0], torch.ones(20000))

@@ -52,11 +52,14 @@ def test_tiny_world_model_overfits_tiny_replay(latent):
     assert last["loss/rec/obs"] < 0.1 * first["loss/rec/obs"], (first, last)
     assert last["loss/rec/flag"] < 0.1 * first["loss/rec/flag"]
     assert last["loss/rew"] < 0.2 * first["loss/rew"]
-    # reward head predicts the cycle's reward: 1 at phase 0, 0 elsewhere
-    _, _, deter, stoch = observe_batch(agent, batch)
-    with torch.no_grad():
-        pred = agent.value(agent.reward, agent.feat(deter, stoch)).pred()
-    assert (pred - batch["reward"]).abs().max() < 0.25
+    # reward head predicts the cycle's reward: 1 at phase 0, 0 elsewhere; averaged over 8
+    # posterior passes, since a sampled latent makes each single prediction noisy
+    preds = []
+    for _ in range(8):
+        _, _, deter, stoch = observe_batch(agent, batch)
+        with torch.no_grad():
+            preds.append(agent.value(agent.reward, agent.feat(deter, stoch)).pred())
+    assert (torch.stack(preds).mean(0) - batch["reward"]).abs().max() < 0.25
 
 
 def test_latent_probs_is_the_unimix_distribution_with_its_exact_gradient():
@@ -207,14 +210,17 @@ TRAINED = {  # the parts each prior_rec_trains setting lets the term's gradient 
 }
 
 
-def prior_rec_grads(trains: str, batch: dict) -> tuple[float, dict[str, float]]:
+def prior_rec_grads(
+    trains: str, batch: dict, scores: str = "decoder+reward"
+) -> tuple[float, dict[str, float]]:
     """The prior reconstruction loss of a fresh tiny model (depth 3) and its gradient norm per part."""
     torch.manual_seed(0)
-    cfg = make_config(
-        "tiny",
-        ["rssm.latent=probs", "loss_scales.prior_rec=1.0", "prior_rec_depth=3", f"prior_rec_trains={trains}"],
-    )
+    settings = ["rssm.latent=probs", "loss_scales.prior_rec=1.0", "prior_rec_depth=3"]
+    cfg = make_config("tiny", [*settings, f"prior_rec_trains={trains}", f"prior_rec_scores={scores}"])
     agent = Dreamer(TINY_SPEC, 2, cfg)
+    with torch.no_grad():  # the reward head's output layer starts at zero and would pass no gradient back
+        for p in agent.reward.parameters():
+            p.add_(0.1 * torch.randn_like(p))
     flat, prev, deter, _ = observe_batch(agent, batch, grad=True)
     torch.manual_seed(5)
     loss = agent._prior_rec_loss(
@@ -238,6 +244,20 @@ def test_prior_reconstruction_trains_only_the_parts_it_is_set_to(trains):
     assert loss == pytest.approx(loss_all, rel=1e-5)
     assert {part for part, n in g_all.items() if n > 0.0} == TRAINED["all"]
     assert {part for part, n in g.items() if n > 0.0} == TRAINED[trains]
+
+
+def test_prior_reconstruction_scoring_the_reward_alone_leaves_the_decoder_out():
+    """``prior_rec_scores=reward``: the same rollouts, scored by the reward head only, so the term
+    is smaller (the decoder's losses are left out) and its gradient never reaches the decoder."""
+    batch = tiny_batch()
+    loss_both, _ = prior_rec_grads("all", batch)
+    loss, g = prior_rec_grads("all", batch, scores="reward")
+    assert 0.0 < loss < loss_both
+    assert {part for part, n in g.items() if n > 0.0} == TRAINED["all"] - {"decoder"}
+    with pytest.raises(
+        ValueError, match=r"prior_rec_scores: expected one of decoder\+reward, reward, got 'image'"
+    ):
+        make_config("tiny", ["prior_rec_scores=image"])
 
 
 def test_full_update_with_images_changes_every_trained_module():

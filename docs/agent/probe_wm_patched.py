@@ -1,6 +1,6 @@
 """``probe_wm_only.py`` with a temporary change to the world model that is not in the package
-(used in README.md here: the rows marked *patch*). The latent that did open the goal,
-``rssm.latent=probs``, is in the package: ``probe_wm_only.py ... rssm.latent=probs``.
+(used in README.md here: the rows marked *patch*). The latents that are in the package are
+overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.latent=gaussian``.
 
     PATCH=broadcast python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=whiten    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
