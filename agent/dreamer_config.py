@@ -35,13 +35,16 @@ class RSSMConfig:
     # "probs", the (unimix) class probabilities themselves, with no sampling and the exact
     # gradient, or "gaussian", a reparameterized sample of ``stoch x classes`` diagonal Gaussians
     # (PlaNet's and DreamerV1's latent; deviations ``softplus + min_std``). Beside a learned agent,
-    # the pixel grid's goal is lost by "onehot" (docs/agent/README.md, "Why the level stays near 0.6").
+    # the pixel grid's goal is kept by "probs" only: both sampled latents lose it (docs/agent/README.md,
+    # "Why the level stays near 0.6", "A Gaussian latent drops the goal too").
     latent: str = "onehot"
     min_std: float = 0.1  # "gaussian" only
 
     def __post_init__(self):
         if self.latent not in LATENTS:
             raise ValueError(f"rssm.latent={self.latent!r}: expected one of {', '.join(LATENTS)}")
+        if not self.min_std > 0.0:  # a zero deviation makes the Gaussians' KL infinite
+            raise ValueError(f"rssm.min_std={self.min_std}: expected a positive number")
         if self.deter % self.blocks:
             raise ValueError(f"rssm.deter={self.deter} must be divisible by rssm.blocks={self.blocks}")
 

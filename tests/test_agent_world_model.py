@@ -88,8 +88,21 @@ def test_latent_onehot_samples_are_one_hot():
 
 
 def test_unknown_latent_is_refused_by_name():
-    with pytest.raises(ValueError, match=r"rssm.latent='soft'.*onehot, probs"):
+    with pytest.raises(ValueError, match=r"rssm.latent='soft'.*onehot, probs, gaussian"):
         make_config("tiny", ["rssm.latent=soft"])
+    with pytest.raises(ValueError, match=r"rssm.min_std=0.0: expected a positive number"):
+        make_config("tiny", ["rssm.latent=gaussian", "rssm.min_std=0.0"])
+
+
+def test_latent_gaussian_samples_around_the_posterior_mean_with_its_deviation():
+    cfg = make_config("tiny", ["rssm.latent=gaussian", "rssm.min_std=0.1"]).rssm
+    rssm = RSSM(cfg, token_dim=8, num_actions=2)
+    assert rssm.obslogit.weight.shape[0] == rssm.priorlogit.weight.shape[0] == 2 * cfg.stoch * cfg.classes
+    params = torch.zeros(4000, cfg.stoch, 2 * cfg.classes)
+    params[..., : cfg.classes] = 2.0  # means 2, raw deviations 0: std softplus(0) + 0.1
+    z = rssm.sample(params)
+    assert z.shape == (4000, cfg.stoch, cfg.classes)
+    assert abs(float(z.mean()) - 2.0) < 0.02 and abs(float(z.std()) - (np.log(2.0) + 0.1)) < 0.02
 
 
 @pytest.mark.parametrize("latent", LATENTS)
