@@ -194,18 +194,14 @@ class DreamerConfig:
     precision: str = "float32"
 
     def __post_init__(self):
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}")
-        if self.prior_rec_trains not in PRIOR_REC_TRAINS:
-            raise ValueError(
-                f"prior_rec_trains: expected one of {', '.join(PRIOR_REC_TRAINS)}, "
-                f"got {self.prior_rec_trains!r}"
-            )
-        if self.prior_rec_scores not in PRIOR_REC_SCORES:
-            raise ValueError(
-                f"prior_rec_scores: expected one of {', '.join(PRIOR_REC_SCORES)}, "
-                f"got {self.prior_rec_scores!r}"
-            )
+        for name, choices in (
+            ("precision", PRECISIONS),
+            ("prior_rec_trains", PRIOR_REC_TRAINS),
+            ("prior_rec_scores", PRIOR_REC_SCORES),
+        ):
+            value = getattr(self, name)
+            if value not in choices:
+                raise ValueError(f"{name}: expected one of {', '.join(choices)}, got {value!r}")
         if self.prior_rec_depth < 1 or self.prior_rec_depth > self.batch_length:
             raise ValueError(
                 f"prior_rec_depth: expected 1..batch_length ({self.batch_length}), got {self.prior_rec_depth}"
