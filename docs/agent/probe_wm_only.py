@@ -18,12 +18,16 @@ goal is left to draw); ``--hide-agent-for N`` does so for the first N updates, t
 again (does a goal learned first stay?). ``--save PATH`` keeps the world model and its optimizer
 after the last update, ``--load PATH`` continues from it, and ``--freeze enc|rssm|dec`` keeps those
 parts fixed from this run's first update (which part gives the goal up once the agent is drawn?).
+``--imagine`` adds to each line what ``probe_imagination.py`` measures, on its own fixed batch: the
+squared error on the agent's and the goal's pixels of the frames decoded from the prior alone,
+1, 4 and 8 steps after the posterior's last (``imag_err_agent_k``, ``imag_err_goal_k``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -33,6 +37,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
 import probe_goal_latent
+import probe_imagination
 from probe_goal_latent import latent_report, probe_batch
 
 from avsn.agent import gridworld
@@ -69,6 +74,27 @@ def repainting(fn, seen: tuple[int, int, int], shown: tuple[int, int, int]):
     return painted
 
 
+def imagined_errors(model, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+    """Squared error on the agent's and the goal's pixels of frames decoded from the prior, 1, 4
+    and 8 steps after the posterior's last; sequences where an episode began meanwhile are left out."""
+    was_training = model.training
+    model.eval()
+    _, _, img_deter, img_stoch = probe_imagination.rollouts(model, batch)
+    model.train(was_training)
+    context, out = probe_imagination.CONTEXT, {}
+    first = batch["is_first"][:, context:].bool()
+    for k in (1, 4, 8):
+        valid = ~first[:, :k].any(1)
+        i = context + k - 1
+        r = probe_imagination.step_report(
+            model, img_deter[valid, k - 1], img_stoch[valid, k - 1], batch["image"][valid, i],
+            batch["reward"][valid, i], {},
+        )  # fmt: skip
+        out[f"imag_err_agent_{k}"] = round(r["err_agent"], 2)
+        out[f"imag_err_goal_{k}"] = round(r["err_goal"], 2)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", help="a PixelGoalGridDense-v1 run folder (policy.pt, replay.npz)")
@@ -102,6 +128,7 @@ def main() -> None:
         default="both",
         help="where --goal-rgb applies: the encoder's input and the decoder's target (both), or one",
     )
+    ap.add_argument("--imagine", action="store_true", help="also score frames decoded from the prior")
     args = ap.parse_args()
     if args.repaint != "both" and not args.goal_rgb:
         ap.error(f"--repaint {args.repaint}: says where --goal-rgb applies, and no --goal-rgb was given")
@@ -132,6 +159,9 @@ def main() -> None:
     if args.hide_agent or args.hide_agent_for:
         model.train_fns["decode"] = lambda deter, stoch, obs: decode(deter, stoch, paint(obs))
     probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
+    steps = probe_imagination.CONTEXT + probe_imagination.HORIZON
+    imag_raw = replay.sample(128, steps, np.random.default_rng(1))
+    imag_probe = {k: torch.from_numpy(v) for k, v in imag_raw.items()}
     for update in range(start, start + args.updates + 1):  # the first line: before this run's updates
         if update > start:
             batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
@@ -140,6 +170,7 @@ def main() -> None:
             model.train_fns["decode"] = decode
         if update == start or update % 250 == 0 or update == start + args.updates:
             line = {"preset": args.preset, "overrides": args.overrides, "goal_rgb": args.goal_rgb}
+            line.update({"patch": os.environ["PATCH"]} if "PATCH" in os.environ else {})  # probe_wm_patched
             line["repaint"] = args.repaint
             line["hide_agent"] = args.hide_agent
             line["hide_agent_for"] = args.hide_agent_for
@@ -152,6 +183,8 @@ def main() -> None:
             # the later lines are those of the runs logged before it was added
             with torch.random.fork_rng(enabled=update == start):
                 line.update(latent_report(model, probe, model.train_fns["encode"]))
+                if args.imagine:
+                    line.update(imagined_errors(model, imag_probe))
             print(json.dumps(line), flush=True)
     if args.save:
         torch.save({"model": model.state_dict(), "opt": model.opt.state_dict(), "update": update}, args.save)

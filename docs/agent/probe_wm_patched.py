@@ -8,6 +8,9 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
     PATCH=average   python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=decprobs  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=sharpinit python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=argmax    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=reldyn    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
+    PATCH=gruprobs  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
 
 - ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
   to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
@@ -33,6 +36,23 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
   the untrained posterior already commits to a class per categorical: its one-hot sample is then
   close to a fixed function of the input (a random code of the whole frame) instead of noise, as
   the probabilities are from the start. Training is unchanged.
+- ``argmax``: the stochastic state is the one-hot of each categorical's most likely class, with the
+  straight-through gradient of its probabilities: discrete like the reference's sample, noiseless
+  like the probabilities. With ``DYN=ce`` the dynamics loss is the prior's cross-entropy on the
+  posterior's class (free bits as before) instead of the KL, so that the prior is made to predict
+  exactly the code the decoder reads.
+- ``reldyn``: the dynamics loss is the prior's squared error on the posterior's class
+  probabilities, per categorical divided by the posterior's own variance over the batch (held
+  fixed), summed over the categoricals: the share of the code's variation the prior misses, which
+  no rescaling of the code can make small. Meant for ``rssm.latent=probs``, whose posterior codes
+  the frame in small deviations that the KL weighs by their square. The representation loss stays
+  the KL.
+- ``gruprobs`` (with ``rssm.latent=probs``): the state carried from step to step is the class
+  probabilities, so the GRU reads them without noise (in the posterior and in imagination), while
+  everything that reads the state (the decoder, the reward and continue heads, the actor, the
+  probe's read-outs) reads a straight-through one-hot sample drawn from them, as in the
+  reference. The opposite of ``decprobs``: the decoder's noise makes the posterior commit, and a
+  detail too faint for the sample can still reach deter through the GRU and be drawn from there.
 
 The policy file of the run is loaded with the stock decoder (it only gives the observation spec).
 """
@@ -50,6 +70,7 @@ from torch import nn
 
 from avsn.agent import cnn, dreamer, rssm, weights
 from avsn.agent.nets import Linear
+from avsn.agent.returns import kl_free_bits
 
 PROJ, CHANNELS, LAYERS = 32, 32, 3  # the broadcast decoder's widths
 
@@ -156,10 +177,65 @@ def main() -> None:
                 self.rssm.obslogit.weight.mul_(scale)
 
         dreamer.Dreamer.__init__ = sharpened
+    elif patch == "argmax":
+        dyn_ce = os.environ.get("DYN", "kl") == "ce"
+
+        def most_likely(self, logits, generator=None):
+            dist = self.dist(logits)
+            index = dist.mode()
+            if not torch.is_grad_enabled():
+                return torch.nn.functional.one_hot(index, logits.shape[-1]).to(logits.dtype)
+            return dist.onehot_straight_through(index)
+
+        rssm.RSSM.sample = most_likely
+        if dyn_ce:
+            kl_losses = dreamer.L.kl_losses
+
+            def ce_dynamics(post, prior, post_sg, prior_sg, free_nats):
+                _, rep = kl_losses(post, prior, post_sg, prior_sg, free_nats)
+                ce = -prior.log_prob(post_sg.mode()).sum(-1)  # [B, T]
+                return kl_free_bits(ce, free_nats), rep
+
+            dreamer.L.kl_losses = ce_dynamics
+    elif patch == "reldyn":
+        kl_losses = dreamer.L.kl_losses
+
+        def relative_dynamics(post, prior, post_sg, prior_sg, free_nats):
+            _, rep = kl_losses(post, prior, post_sg, prior_sg, free_nats)
+            target = post_sg.probs  # [B, T, S, K]
+            spread = (target - target.mean((0, 1))).square().sum(-1).mean((0, 1))  # [S]
+            miss = (prior.probs - target).square().sum(-1)  # [B, T, S]
+            return (miss / (spread + 1e-8)).sum(-1), rep
+
+        dreamer.L.kl_losses = relative_dynamics
+    elif patch == "gruprobs":
+        decode = rssm.Decoder.forward
+
+        def sampled(stoch: torch.Tensor) -> torch.Tensor:
+            """A straight-through one-hot sample [..., S, K] of the probabilities ``stoch``."""
+            dist = dreamer.Categorical(torch.log(stoch.clamp_min(1e-8)))
+            onehot = torch.nn.functional.one_hot(dist.sample(), stoch.shape[-1]).to(stoch.dtype)
+            return onehot + stoch - stoch.detach()
+
+        def decoding_a_sample(self, deter, stoch_flat):
+            stoch = stoch_flat.reshape(*stoch_flat.shape[:-1], -1, self.classes_per_group)
+            return decode(self, deter, sampled(stoch).flatten(-2))
+
+        def knowing_classes(self, *args, **kwargs):
+            init(self, *args, **kwargs)
+            self.decoder.classes_per_group = self.cfg.rssm.classes
+
+        def sampled_feat(deter: torch.Tensor, stoch: torch.Tensor) -> torch.Tensor:
+            return torch.cat([deter, sampled(stoch).flatten(-2)], -1)
+
+        init = dreamer.Dreamer.__init__
+        dreamer.Dreamer.__init__, rssm.Decoder.forward = knowing_classes, decoding_a_sample
+        dreamer.Dreamer.feat = staticmethod(sampled_feat)
     elif patch == "whiten":
         rssm.image_loss = whitened_image_loss(sys.argv[1])
     else:
-        sys.exit(f"PATCH={patch!r}: expected PATCH=broadcast, gumbel, average, decprobs, sharpinit or whiten")
+        names = "broadcast, gumbel, average, decprobs, sharpinit, argmax, reldyn, gruprobs or whiten"
+        sys.exit(f"PATCH={patch!r}: expected PATCH={names}")
     probe = Path(__file__).with_name("probe_wm_only.py")
     sys.argv = [str(probe), *sys.argv[1:]]
     runpy.run_path(str(probe), run_name="__main__")
