@@ -159,9 +159,10 @@ def main() -> None:
     if args.hide_agent or args.hide_agent_for:
         model.train_fns["decode"] = lambda deter, stoch, obs: decode(deter, stoch, paint(obs))
     probe, rng, t0 = probe_batch(replay), np.random.default_rng(0), time.time()
-    steps = probe_imagination.CONTEXT + probe_imagination.HORIZON
-    imag_raw = replay.sample(128, steps, np.random.default_rng(1))
-    imag_probe = {k: torch.from_numpy(v) for k, v in imag_raw.items()}
+    if args.imagine:
+        steps = probe_imagination.CONTEXT + probe_imagination.HORIZON
+        imag_raw = replay.sample(128, steps, np.random.default_rng(1))
+        imag_probe = {k: torch.from_numpy(v) for k, v in imag_raw.items()}
     for update in range(start, start + args.updates + 1):  # the first line: before this run's updates
         if update > start:
             batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}

@@ -127,6 +127,18 @@ def load_with_stock_decoder(load):
     return loaded
 
 
+def replace_dynamics_loss(dynamics) -> None:
+    """The world model's dynamics loss becomes ``dynamics(post_sg, prior, free_nats)`` [B, T]; the
+    representation loss stays the package's KL."""
+    kl_losses = dreamer.L.kl_losses
+
+    def losses(post, prior, post_sg, prior_sg, free_nats):
+        _, rep = kl_losses(post, prior, post_sg, prior_sg, free_nats)
+        return dynamics(post_sg, prior, free_nats), rep
+
+    dreamer.L.kl_losses = losses
+
+
 def main() -> None:
     patch = os.environ.get("PATCH")
     if len(sys.argv) < 3:
@@ -189,33 +201,28 @@ def main() -> None:
 
         rssm.RSSM.sample = most_likely
         if dyn_ce:
-            kl_losses = dreamer.L.kl_losses
 
-            def ce_dynamics(post, prior, post_sg, prior_sg, free_nats):
-                _, rep = kl_losses(post, prior, post_sg, prior_sg, free_nats)
+            def ce_dynamics(post_sg, prior, free_nats):
                 ce = -prior.log_prob(post_sg.mode()).sum(-1)  # [B, T]
-                return kl_free_bits(ce, free_nats), rep
+                return kl_free_bits(ce, free_nats)
 
-            dreamer.L.kl_losses = ce_dynamics
+            replace_dynamics_loss(ce_dynamics)
     elif patch == "reldyn":
-        kl_losses = dreamer.L.kl_losses
 
-        def relative_dynamics(post, prior, post_sg, prior_sg, free_nats):
-            _, rep = kl_losses(post, prior, post_sg, prior_sg, free_nats)
+        def relative_dynamics(post_sg, prior, free_nats):
             target = post_sg.probs  # [B, T, S, K]
             spread = (target - target.mean((0, 1))).square().sum(-1).mean((0, 1))  # [S]
             miss = (prior.probs - target).square().sum(-1)  # [B, T, S]
-            return (miss / (spread + 1e-8)).sum(-1), rep
+            return (miss / (spread + 1e-8)).sum(-1)
 
-        dreamer.L.kl_losses = relative_dynamics
+        replace_dynamics_loss(relative_dynamics)
     elif patch == "gruprobs":
         decode = rssm.Decoder.forward
 
         def sampled(stoch: torch.Tensor) -> torch.Tensor:
             """A straight-through one-hot sample [..., S, K] of the probabilities ``stoch``."""
             dist = dreamer.Categorical(torch.log(stoch.clamp_min(1e-8)))
-            onehot = torch.nn.functional.one_hot(dist.sample(), stoch.shape[-1]).to(stoch.dtype)
-            return onehot + stoch - stoch.detach()
+            return dist.onehot_straight_through(dist.sample())
 
         def decoding_a_sample(self, deter, stoch_flat):
             stoch = stoch_flat.reshape(*stoch_flat.shape[:-1], -1, self.classes_per_group)
