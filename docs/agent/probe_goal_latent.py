@@ -95,13 +95,19 @@ def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[st
     feat = model.feat(deter, stoch).reshape(b * t, -1)  # [B*T, F]
     rec = model.decoder(deter.reshape(b * t, -1), stoch.reshape(b * t, -1))["image"]  # [N,H,W,3]
     model.train(was_training)
-    return goal_scores(flat["image"].numpy(), tokens.reshape(b * t, -1), feat, rec)
+    # the two halves of the feature apart too: is the goal carried by the GRU (deter), or only
+    # coded afresh at each step in the stochastic state?
+    parts = {"deter": deter.reshape(b * t, -1), "stoch": stoch.reshape(b * t, -1)}
+    return goal_scores(flat["image"].numpy(), tokens.reshape(b * t, -1), feat, rec, parts)
 
 
-def goal_scores(img: np.ndarray, tokens: torch.Tensor, feat: torch.Tensor, rec: torch.Tensor) -> dict:
+def goal_scores(
+    img: np.ndarray, tokens: torch.Tensor, feat: torch.Tensor, rec: torch.Tensor, parts: dict | None = None
+) -> dict:
     """:func:`latent_report` from any world model's outputs on the frames ``img`` [N,H,W,3] uint8:
     the encoder's output ``tokens`` [N,E], the posterior feature ``feat`` [N,F] and the
-    reconstruction ``rec`` [N,H,W,3] in [0, 1] (probe_wm_sheeprl.py scores sheeprl's with it)."""
+    reconstruction ``rec`` [N,H,W,3] in [0, 1] (probe_wm_sheeprl.py scores sheeprl's with it);
+    ``parts`` (name -> [N, F']) are further features the goal alone is read from (``NAME_goal_acc``)."""
     goal_px, agent_px = (img == GOAL_RGB).all(-1), (img == AGENT_RGB).all(-1)
     goal, agent = cells(goal_px), cells(agent_px)
     ok = (goal >= 0) & (agent >= 0)  # the agent is yellow on the goal at the end of an episode
@@ -110,6 +116,9 @@ def goal_scores(img: np.ndarray, tokens: torch.Tensor, feat: torch.Tensor, rec: 
         for name, x in (("encoder", tokens), ("posterior", feat)):
             for what, y in (("goal", goal), ("agent", agent)):
                 out[f"{name}_{what}_acc"] = round(readout_accuracy(x[ok], y[ok]), 2)
+        with torch.random.fork_rng():  # the runs logged before these read-outs draw as they did
+            for name, x in (parts or {}).items():
+                out[f"{name}_goal_acc"] = round(readout_accuracy(x[ok], goal[ok]), 2)
     err = ((rec - torch.from_numpy(img).float() / 255.0) ** 2).sum(-1)  # [N,H,W]
     out["rec_err"] = round(float(err.sum((1, 2)).mean()), 2)
     out["rec_err_goal"] = round(float(err[torch.from_numpy(goal_px)].sum() / len(err)), 2)

@@ -9,7 +9,9 @@ CNN), changed by the ``KEY=VALUE`` overrides, trains on batches sampled from the
 ``replay.npz`` (no actor, no critic, no imagination: ``Dreamer.train_step(imagine=False)``).
 Before the first update and every 250 updates it prints one JSON line with
 :func:`probe_goal_latent.latent_report` on a fixed batch: can the goal's cell be read from the
-posterior, and how much of the reconstruction error is on the goal's pixels.
+posterior (and from its deter and stoch halves apart: ``deter_goal_acc``, ``stoch_goal_acc``),
+and how much of the reconstruction error is on the goal's pixels. The batch is the config's
+(16 x 32 unless ``batch_size=`` / ``batch_length=`` say otherwise).
 ``--goal-rgb`` first repaints the goal in every replayed frame: a diagnostic of the goal's contrast
 against the floor (the environment is not changed). ``--repaint input`` shows the new colour to the
 encoder only (the decoder's target keeps the green goal), ``--repaint target`` the other way round.
@@ -17,7 +19,9 @@ encoder only (the decoder's target keeps the green goal), ``--repaint target`` t
 goal is left to draw); ``--hide-agent-for N`` does so for the first N updates, then shows the agent
 again (does a goal learned first stay?). ``--save PATH`` keeps the world model and its optimizer
 after the last update, ``--load PATH`` continues from it, and ``--freeze enc|rssm|dec`` keeps those
-parts fixed from this run's first update (which part gives the goal up once the agent is drawn?).
+parts fixed from this run's first update (which part gives the goal up once the agent is drawn?);
+``--freeze-for N`` frees them again after N updates (a decoder that first learns to read the
+untrained code, as the probabilities latent's decoder does).
 ``--imagine`` adds to each line what ``probe_imagination.py`` measures, on its own fixed batch: the
 squared error on the agent's and the goal's pixels of the frames decoded from the prior alone,
 1, 4 and 8 steps after the posterior's last (``imag_err_agent_k``, ``imag_err_goal_k``).
@@ -121,6 +125,7 @@ def main() -> None:
         choices=FREEZABLE,
         help="parts of the world model that are not updated (from the first update of this run)",
     )
+    ap.add_argument("--freeze-for", type=int, metavar="N", help="--freeze for the first N updates only")
     ap.add_argument("--goal-rgb", type=parse_rgb, help="repaint the goal in the replay, e.g. 240,40,240")
     ap.add_argument(
         "--repaint",
@@ -130,6 +135,8 @@ def main() -> None:
     )
     ap.add_argument("--imagine", action="store_true", help="also score frames decoded from the prior")
     args = ap.parse_args()
+    if args.freeze_for and not args.freeze:
+        ap.error("--freeze-for N: says when --freeze ends, and no --freeze was given")
     if args.repaint != "both" and not args.goal_rgb:
         ap.error(f"--repaint {args.repaint}: says where --goal-rgb applies, and no --goal-rgb was given")
     torch.set_num_threads(1)
@@ -142,7 +149,8 @@ def main() -> None:
         images = replay.data["image"]  # [E, slots, H, W, 3]
         images[(images == green).all(-1)] = args.goal_rgb
         probe_goal_latent.GOAL_RGB = args.goal_rgb  # the read-out finds the goal by its colour
-    model = Dreamer(spec, 4, make_config(args.preset, V3 + args.overrides))
+    cfg = make_config(args.preset, V3 + args.overrides)  # batch 16 x 32 unless overridden
+    model = Dreamer(spec, 4, cfg)
     start = 0
     if args.load:  # our own --save file (optimizer state included): a full unpickle
         saved = torch.load(args.load, weights_only=False)
@@ -165,10 +173,14 @@ def main() -> None:
         imag_probe = {k: torch.from_numpy(v) for k, v in imag_raw.items()}
     for update in range(start, start + args.updates + 1):  # the first line: before this run's updates
         if update > start:
-            batch = {k: torch.from_numpy(v) for k, v in replay.sample(16, 32, rng).items()}
+            raw = replay.sample(cfg.batch_size, cfg.batch_length, rng)
+            batch = {k: torch.from_numpy(v) for k, v in raw.items()}
             metrics = model.train_step(batch, imagine=False)
         if update == args.hide_agent_for:
             model.train_fns["decode"] = decode
+        if update == args.freeze_for:
+            for part in args.freeze:
+                getattr(model, FREEZABLE[part]).requires_grad_(True)
         if update == start or update % 250 == 0 or update == start + args.updates:
             line = {"preset": args.preset, "overrides": args.overrides, "goal_rgb": args.goal_rgb}
             line.update({"patch": os.environ["PATCH"]} if "PATCH" in os.environ else {})  # probe_wm_patched
@@ -176,10 +188,13 @@ def main() -> None:
             line["hide_agent"] = args.hide_agent
             line["hide_agent_for"] = args.hide_agent_for
             line.update({"load": args.load, "freeze": args.freeze} if args.load or args.freeze else {})
+            line.update({"freeze_for": args.freeze_for} if args.freeze_for else {})
             line["updates"] = update
             line["wall_s"] = round(time.time() - t0)
             if update > start:
                 line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
+                if "loss/retgo" in metrics:  # probe_wm_patched's PATCH=retgo
+                    line["loss/retgo"] = round(metrics["loss/retgo"], 3)
             # the line before any update leaves the training's random draws as they were, so that
             # the later lines are those of the runs logged before it was added
             with torch.random.fork_rng(enabled=update == start):

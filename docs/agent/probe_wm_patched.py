@@ -11,6 +11,7 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
     PATCH=argmax    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=reldyn    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
     PATCH=gruprobs  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
+    PATCH=retgo     python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
 
 - ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
   to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
@@ -26,7 +27,8 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
   straight-through one-hot: still random, but continuous, with the reparameterized gradient.
 - ``average``: the mean of ``SAMPLES`` (default 4) straight-through one-hot samples of each
   categorical: between the one-hot (1) and the probabilities (many). The sampling noise falls as
-  1/sqrt(SAMPLES), and what the decoder can read stays bounded by the samples drawn.
+  1/sqrt(SAMPLES) (per class about sqrt(p (1 - p) / SAMPLES): 0.43 for one sample at p = 0.25,
+  0.11 for 16, 0.05 for 64), and what the decoder can read stays bounded by the samples drawn.
 - ``decprobs``: the decoder reads the posterior's class probabilities, everything else (the GRU,
   the reward and continue heads, the read-out of the probe) the straight-through one-hot sample.
   The image loss then trains the posterior without sampling noise, as ``rssm.latent=probs`` does,
@@ -54,6 +56,14 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
   reference. The opposite of ``decprobs``: the decoder's noise makes the posterior commit, and a
   detail too faint for the sample can still reach deter through the GRU and be drawn from there.
 
+- ``retgo``: a value target for the world model, as MuZero's value loss trains its representation.
+  The critic head (idle in a world-model-only probe) reads the posterior feature, not detached,
+  and is trained on the replay's discounted return-to-go of each step (computed once from the
+  loaded replay, gamma ``1 - 1/horizon``, cut at episode ends), with the critic's two-hot loss
+  times ``RETGO`` (default 1). The return depends on the distance to the goal, which the reward
+  of one step barely does, so the posterior is asked for the goal by a second road beside the
+  decoder's.
+
 The policy file of the run is loaded with the stock decoder (it only gives the observation spec).
 """
 
@@ -69,7 +79,9 @@ import torch
 from torch import nn
 
 from avsn.agent import cnn, dreamer, rssm, weights
+from avsn.agent.dreamer_config import make_config
 from avsn.agent.nets import Linear
+from avsn.agent.replay import Replay
 from avsn.agent.returns import kl_free_bits
 
 PROJ, CHANNELS, LAYERS = 32, 32, 3  # the broadcast decoder's widths
@@ -137,6 +149,17 @@ def replace_dynamics_loss(dynamics) -> None:
         return dynamics(post_sg, prior, free_nats), rep
 
     dreamer.L.kl_losses = losses
+
+
+def returns_to_go(data: dict[str, np.ndarray], gamma: float) -> np.ndarray:
+    """Discounted return from each replayed step [E, slots]: G_t = r_{t+1} + gamma (1 - term_{t+1})
+    G_{t+1}, and 0 where step t is the last of its stream or the next step starts an episode."""
+    reward, first, term = data["reward"], data["is_first"].astype(bool), data["is_terminal"].astype(bool)
+    out = np.zeros(reward.shape, np.float32)
+    for t in range(reward.shape[1] - 2, -1, -1):
+        cont = ~first[:, t + 1]
+        out[:, t] = cont * (reward[:, t + 1] + gamma * ~term[:, t + 1] * out[:, t + 1])
+    return out
 
 
 def main() -> None:
@@ -238,10 +261,30 @@ def main() -> None:
         init = dreamer.Dreamer.__init__
         dreamer.Dreamer.__init__, rssm.Decoder.forward = knowing_classes, decoding_a_sample
         dreamer.Dreamer.feat = staticmethod(sampled_feat)
+    elif patch == "retgo":
+        scale, load, loss = float(os.environ.get("RETGO", "1.0")), Replay.load, dreamer.Dreamer._loss
+
+        def loading_returns(self, path):
+            load(self, path)
+            horizon = make_config("size1m", []).horizon
+            self.data["retgo"] = returns_to_go(self.data, 1.0 - 1.0 / horizon)
+
+        def with_return_loss(self, batch, imagine):
+            seen = []
+            self.feat = lambda deter, stoch: seen.append(dreamer.Dreamer.feat(deter, stoch)) or seen[-1]
+            try:
+                total, metrics = loss(self, batch, imagine)
+            finally:
+                del self.feat
+            retgo = self.value(self.critic, seen[0]).loss(batch["retgo"].float())  # [B, T]
+            metrics["loss/retgo"] = float(retgo.detach().mean())
+            return total + scale * retgo.mean(), metrics
+
+        Replay.load, dreamer.Dreamer._loss = loading_returns, with_return_loss
     elif patch == "whiten":
         rssm.image_loss = whitened_image_loss(sys.argv[1])
     else:
-        names = "broadcast, gumbel, average, decprobs, sharpinit, argmax, reldyn, gruprobs or whiten"
+        names = "broadcast, gumbel, average, decprobs, sharpinit, argmax, reldyn, gruprobs, retgo or whiten"
         sys.exit(f"PATCH={patch!r}: expected PATCH={names}")
     probe = Path(__file__).with_name("probe_wm_only.py")
     sys.argv = [str(probe), *sys.argv[1:]]
