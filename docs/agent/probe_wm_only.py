@@ -193,8 +193,8 @@ def main() -> None:
             line["wall_s"] = round(time.time() - t0)
             if update > start:
                 line["loss/rec/image"] = round(metrics["loss/rec/image"], 2)
-                if "loss/retgo" in metrics:  # probe_wm_patched's PATCH=retgo
-                    line["loss/retgo"] = round(metrics["loss/retgo"], 3)
+                for key in ("loss/retgo", "loss/deterdec"):  # the losses probe_wm_patched adds
+                    line.update({key: round(metrics[key], 3)} if key in metrics else {})
             # the line before any update leaves the training's random draws as they were, so that
             # the later lines are those of the runs logged before it was added
             with torch.random.fork_rng(enabled=update == start):

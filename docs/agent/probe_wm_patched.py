@@ -12,6 +12,7 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
     PATCH=reldyn    python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
     PATCH=gruprobs  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
     PATCH=retgo     python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
+    PATCH=deterdec  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
 
 - ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
   to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
@@ -64,6 +65,12 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
   of one step barely does, so the posterior is asked for the goal by a second road beside the
   decoder's.
 
+- ``deterdec``: a second image decoder (the stock design, weights of its own) draws the frame
+  from deter alone (the stochastic input zero), with the image loss times ``DETERDEC`` (default
+  1) and its gradient reaching the GRU. Nothing else asks deter to carry what the posterior codes
+  afresh from each frame (the static goal, above all); this does. Its weights have an optimizer
+  of their own, the world model's settings.
+
 The policy file of the run is loaded with the stock decoder (it only gives the observation spec).
 """
 
@@ -81,6 +88,7 @@ from torch import nn
 from avsn.agent import cnn, dreamer, rssm, weights
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.nets import Linear
+from avsn.agent.optim import LaProp
 from avsn.agent.replay import Replay
 from avsn.agent.returns import kl_free_bits
 
@@ -160,6 +168,26 @@ def returns_to_go(data: dict[str, np.ndarray], gamma: float) -> np.ndarray:
         cont = ~first[:, t + 1]
         out[:, t] = cont * (reward[:, t + 1] + gamma * ~term[:, t + 1] * out[:, t + 1])
     return out
+
+
+def add_world_model_loss(name: str, scale: float, loss_fn) -> None:
+    """The world model's total loss gains ``scale * mean(loss_fn(model, batch, deter, stoch))``,
+    of the posterior's deter [B, T, D] and stoch [B, T, ...] (gradients reach the world model);
+    its mean is reported as the metric ``loss/NAME``."""
+    loss = dreamer.Dreamer._loss
+
+    def with_loss(self, batch, imagine):
+        seen = []  # the posterior's (deter, stoch): the first feature _loss builds
+        self.feat = lambda deter, stoch: seen.append((deter, stoch)) or dreamer.Dreamer.feat(deter, stoch)
+        try:
+            total, metrics = loss(self, batch, imagine)
+        finally:
+            del self.feat
+        extra = loss_fn(self, batch, *seen[0])
+        metrics[f"loss/{name}"] = float(extra.detach().mean())
+        return total + scale * extra.mean(), metrics
+
+    dreamer.Dreamer._loss = with_loss
 
 
 def main() -> None:
@@ -262,29 +290,57 @@ def main() -> None:
         dreamer.Dreamer.__init__, rssm.Decoder.forward = knowing_classes, decoding_a_sample
         dreamer.Dreamer.feat = staticmethod(sampled_feat)
     elif patch == "retgo":
-        scale, load, loss = float(os.environ.get("RETGO", "1.0")), Replay.load, dreamer.Dreamer._loss
+        scale, load = float(os.environ.get("RETGO", "1.0")), Replay.load
 
         def loading_returns(self, path):
             load(self, path)
             horizon = make_config("size1m", []).horizon
             self.data["retgo"] = returns_to_go(self.data, 1.0 - 1.0 / horizon)
 
-        def with_return_loss(self, batch, imagine):
-            seen = []
-            self.feat = lambda deter, stoch: seen.append(dreamer.Dreamer.feat(deter, stoch)) or seen[-1]
-            try:
-                total, metrics = loss(self, batch, imagine)
-            finally:
-                del self.feat
-            retgo = self.value(self.critic, seen[0]).loss(batch["retgo"].float())  # [B, T]
-            metrics["loss/retgo"] = float(retgo.detach().mean())
-            return total + scale * retgo.mean(), metrics
+        def return_loss(self, batch, deter, stoch):
+            feat = dreamer.Dreamer.feat(deter, stoch)
+            return self.value(self.critic, feat).loss(batch["retgo"].float())  # [B, T]
 
-        Replay.load, dreamer.Dreamer._loss = loading_returns, with_return_loss
+        Replay.load = loading_returns
+        add_world_model_loss("retgo", scale, return_loss)
+    elif patch == "deterdec":
+        scale, init, step = (
+            float(os.environ.get("DETERDEC", "1.0")),
+            dreamer.Dreamer.__init__,
+            dreamer.Dreamer.train_step,
+        )
+
+        def with_deter_decoder(self, spec, num_actions, cfg):
+            init(self, spec, num_actions, cfg)
+            h, w, c = spec["image"].shape
+            decoder = cnn.ConvDecoder(cfg.rssm.deter, self.rssm.stoch_flat, h, w, c, cfg.dec)
+            o = cfg.opt
+            opt = LaProp(
+                [{"params": list(decoder.parameters())}], o.lr, o.agc, o.eps, o.beta1, o.beta2, o.warmup
+            )
+            # not registered as submodules: the run's policy.pt loads without them
+            object.__setattr__(self, "deter_decoder", decoder)
+            object.__setattr__(self, "deter_opt", opt)
+
+        def deter_loss(self, batch, deter, stoch):
+            b, t = deter.shape[:2]
+            image = batch["image"].reshape(b * t, *batch["image"].shape[2:])
+            flat_deter, zeros = deter.reshape(b * t, -1), torch.zeros_like(stoch.reshape(b * t, -1))
+            return rssm.image_loss(self.deter_decoder(flat_deter, zeros), image)  # [B*T]
+
+        def stepping_both(self, batch, imagine=True):
+            self.deter_opt.zero_grad(set_to_none=True)
+            metrics = step(self, batch, imagine)  # its backward fills the deter decoder's gradients too
+            self.deter_opt.step()
+            return metrics
+
+        dreamer.Dreamer.__init__, dreamer.Dreamer.train_step = with_deter_decoder, stepping_both
+        add_world_model_loss("deterdec", scale, deter_loss)
     elif patch == "whiten":
         rssm.image_loss = whitened_image_loss(sys.argv[1])
     else:
-        names = "broadcast, gumbel, average, decprobs, sharpinit, argmax, reldyn, gruprobs, retgo or whiten"
+        names = "broadcast, gumbel, average, decprobs, sharpinit, argmax, reldyn, gruprobs, retgo, deterdec"
+        names += " or whiten"
         sys.exit(f"PATCH={patch!r}: expected PATCH={names}")
     probe = Path(__file__).with_name("probe_wm_only.py")
     sys.argv = [str(probe), *sys.argv[1:]]
