@@ -83,15 +83,15 @@ def test_sim_role_publishes_and_obeys_r1_action_until_stale(sim_run):
     assert peak > 0.2, f"the rover never picked up the commanded 0.35 m/s (peak {peak:.3f})"
 
     # stop writing: once r1_action is older than its max_age_ms the sim commands zero velocity.
-    # The sim steps slower than 10 Hz on a loaded machine, so wait on its frames, not a wall-clock
-    # sleep: the rover must come to rest within a generous number of its own steps.
+    # The sim steps slower than 10 Hz on a loaded machine, so a fixed 1.5 s sleep can leave it too
+    # few steps to decelerate: poll for the stop instead, with a generous deadline.
     last_written = action.publish_count
-    stopped = run.wait_for(
+    run.wait_for(
         lambda: abs(float(state.read().data["velocities"][0])) < 0.02,
         timeout=30,
         what="the rover to stop once r1_action went stale",
     )
-    assert stopped and action.publish_count == last_written, "nothing wrote r1_action meanwhile"
+    assert action.publish_count == last_written, "nothing wrote r1_action meanwhile"
 
     segments = list_segments(run.run_id)
     assert segments, "the run's segments should exist while it runs"

@@ -56,7 +56,6 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
   probe's read-outs) reads a straight-through one-hot sample drawn from them, as in the
   reference. The opposite of ``decprobs``: the decoder's noise makes the posterior commit, and a
   detail too faint for the sample can still reach deter through the GRU and be drawn from there.
-
 - ``retgo``: a value target for the world model, as MuZero's value loss trains its representation.
   The critic head (idle in a world-model-only probe) reads the posterior feature, not detached,
   and is trained on the replay's discounted return-to-go of each step (computed once from the
@@ -64,7 +63,6 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
   times ``RETGO`` (default 1). The return depends on the distance to the goal, which the reward
   of one step barely does, so the posterior is asked for the goal by a second road beside the
   decoder's.
-
 - ``deterdec``: a second image decoder (the stock design, weights of its own) draws the frame
   from deter alone (the stochastic input zero), with the image loss times ``DETERDEC`` (default
   1) and its gradient reaching the GRU. Nothing else asks deter to carry what the posterior codes
@@ -304,11 +302,8 @@ def main() -> None:
         Replay.load = loading_returns
         add_world_model_loss("retgo", scale, return_loss)
     elif patch == "deterdec":
-        scale, init, step = (
-            float(os.environ.get("DETERDEC", "1.0")),
-            dreamer.Dreamer.__init__,
-            dreamer.Dreamer.train_step,
-        )
+        scale = float(os.environ.get("DETERDEC", "1.0"))
+        init, step = dreamer.Dreamer.__init__, dreamer.Dreamer.train_step
 
         def with_deter_decoder(self, spec, num_actions, cfg):
             init(self, spec, num_actions, cfg)
