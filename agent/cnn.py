@@ -106,8 +106,18 @@ class ConvDecoder(nn.Module):
     """features -> image [N, H, W, C] in [0, 1] (reference ``Decoder`` with the ``bspace`` stem)."""
 
     def __init__(
-        self, deter: int, stoch_flat: int, height: int, width: int, channels: int, cfg: DecoderConfig
+        self,
+        deter: int,
+        stoch_flat: int,
+        height: int,
+        width: int,
+        channels: int,
+        cfg: DecoderConfig,
+        context: int = 0,
     ):
+        """``context``: how many of ``deter``'s last values are the RSSM's static context, which
+        the ``bspace`` stem reads densely beside ``stoch`` rather than in the last block of
+        ``deter`` (where it would reach only ``1 / bspace`` of the first map's channels)."""
         super().__init__()
         _check_design(cfg.cnn, "dec")
         self.channels_last = cfg.channels_last
@@ -119,6 +129,8 @@ class ConvDecoder(nn.Module):
         self.c0 = depths[-1]
         units = math.prod(self.minres) * self.c0
         self.bspace = cfg.bspace
+        self.context = context if cfg.bspace else 0  # without bspace one dense layer reads it all
+        deter, stoch_flat = deter - self.context, stoch_flat + self.context
         if cfg.bspace and (self.c0 % cfg.bspace or deter % cfg.bspace):
             raise ValueError(
                 f"decoder: dec.bspace={cfg.bspace} must divide the last depth {self.c0} and deter={deter}"
@@ -147,6 +159,9 @@ class ConvDecoder(nn.Module):
     def forward(self, deter: torch.Tensor, stoch_flat: torch.Tensor) -> torch.Tensor:
         n = deter.shape[0]
         h, w = self.minres
+        if self.context:
+            deter, ctx = deter[:, : -self.context], deter[:, -self.context :]
+            stoch_flat = torch.cat([stoch_flat, ctx], -1)
         if self.bspace:
             g = self.bspace
             x0 = self.sp0(deter).reshape(n, g, h, w, self.c0 // g)

@@ -72,7 +72,7 @@ class Dreamer(nn.Module):
         self.encoder = Encoder(spec, cfg.enc)
         self.rssm = RSSM(cfg.rssm, self.encoder.out_features, num_actions)
         feat = self.rssm.feat_dim
-        self.decoder = Decoder(spec, cfg.rssm.deter, self.rssm.stoch_flat, cfg.dec)
+        self.decoder = Decoder(spec, self.rssm.deter_dim, self.rssm.stoch_flat, cfg.dec, cfg.rssm.context)
         self.reward = Head(feat, h.rew_layers, h.units, h.bins, outscale=0.0)
         self.cont = Head(feat, h.con_layers, h.units, 1, outscale=1.0)
         self.actor = Head(feat, h.policy_layers, h.units, num_actions, outscale=h.policy_outscale)

@@ -39,6 +39,13 @@ class RSSMConfig:
     # "Why the level stays near 0.6", "A Gaussian latent drops the goal too").
     latent: str = "onehot"
     min_std: float = 0.1  # "gaussian" only
+    # Width of a static episode context (0: none, the reference): a noiseless code of the
+    # episode's first frame, set by the posterior at each episode's (or replayed sequence's) first
+    # step, held unchanged after it and through imagination, and appended to ``deter`` wherever
+    # the state is read (prior, posterior, decoder, heads, actor). What does not change within an
+    # episode (the grid's goal) then needs neither the GRU to carry it nor the prior to predict it
+    # (docs/agent/README.md, "A static episode context").
+    context: int = 0
 
     def __post_init__(self):
         if self.latent not in LATENTS:
@@ -47,6 +54,8 @@ class RSSMConfig:
             raise ValueError(f"rssm.min_std={self.min_std}: expected a positive number")
         if self.deter % self.blocks:
             raise ValueError(f"rssm.deter={self.deter} must be divisible by rssm.blocks={self.blocks}")
+        if self.context < 0:
+            raise ValueError(f"rssm.context={self.context}: expected 0 (none) or a positive width")
 
 
 @dataclass

@@ -17,7 +17,10 @@ paper's section 2 ("World model learning"):
   (``bspace`` groups) plus a projection of ``stoch``, then upsamples to a sigmoid image with an MSE
   loss summed over pixels.
 
-Tensors: images [N, H, W, C] uint8 at the interface, NCHW inside; latents deter [N, D],
+- optional static context (``rssm.context`` > 0, not in the reference): a noiseless code of an
+  episode's first frame, appended to deter, set at each first step and held through imagination.
+
+Tensors: images [N, H, W, C] uint8 at the interface, NCHW inside; latents deter [N, D (+ context)],
 stoch [N, S, K].
 """
 
@@ -86,7 +89,10 @@ class Encoder(nn.Module):
 class Decoder(nn.Module):
     """Reconstruction losses per observation key, each [N] (summed over the key's elements)."""
 
-    def __init__(self, spec: dict[str, ObsKey], deter: int, stoch_flat: int, cfg: DecoderConfig):
+    def __init__(
+        self, spec: dict[str, ObsKey], deter: int, stoch_flat: int, cfg: DecoderConfig, context: int = 0
+    ):
+        """``deter`` includes the RSSM's static context, its last ``context`` values."""
         super().__init__()
         self.spec = spec
         self.flat_keys = _flat_keys(spec)
@@ -104,7 +110,7 @@ class Decoder(nn.Module):
         if self.img_keys:
             h, w = spec[self.img_keys[0]].shape[:2]
             channels = sum(spec[k].shape[2] for k in self.img_keys)
-            self.image = ConvDecoder(deter, stoch_flat, h, w, channels, cfg)
+            self.image = ConvDecoder(deter, stoch_flat, h, w, channels, cfg, context)
 
     def forward(self, deter: torch.Tensor, stoch_flat: torch.Tensor) -> dict[str, torch.Tensor]:
         """Predictions: vectors in symlog space, discrete keys as logits, images in [0, 1]."""
@@ -167,18 +173,22 @@ class RSSM(nn.Module):
             width = d
         self.dynhid = nn.Sequential(*hidden)
         self.dyngru = BlockLinear(width, 3 * d, g)
-        self.obs_mlp = MLP(d + token_dim, cfg.obslayers, hid)
+        # The state everything else reads as "deter": the GRU's h, then the static context if any.
+        self.deter_dim = d + cfg.context
+        if cfg.context:
+            self.context = DenseNormAct(token_dim, cfg.context)
+        self.obs_mlp = MLP(self.deter_dim + token_dim, cfg.obslayers, hid)
         self.obslogit = Linear(self.obs_mlp.out_features, cfg.stoch * self.params_per_group)
-        self.img_mlp = MLP(d, cfg.imglayers, hid)
+        self.img_mlp = MLP(self.deter_dim, cfg.imglayers, hid)
         self.priorlogit = Linear(self.img_mlp.out_features, cfg.stoch * self.params_per_group)
 
     @property
     def feat_dim(self) -> int:
-        return self.cfg.deter + self.stoch_flat
+        return self.deter_dim + self.stoch_flat
 
     def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
         dev = self.obslogit.weight.device
-        deter = torch.zeros(batch, self.cfg.deter, device=dev)
+        deter = torch.zeros(batch, self.deter_dim, device=dev)
         stoch = torch.zeros(batch, self.cfg.stoch, self.cfg.classes, device=dev)
         return deter, stoch
 
@@ -225,25 +235,39 @@ class RSSM(nn.Module):
         )
 
     def obs_step(self, deter, stoch, prev_action, token, is_first, generator=None):
-        """One posterior step. ``is_first`` [N] bool resets state and previous action to zero."""
+        """One posterior step. ``is_first`` [N] bool resets state and previous action to zero, and
+        sets the static context (if any) from this step's ``token``."""
         keep = (~is_first).float()[:, None]
-        deter, prev_action = deter * keep, prev_action * keep
+        h, ctx = deter[:, : self.cfg.deter], deter[:, self.cfg.deter :]
+        h, prev_action = h * keep, prev_action * keep
         stoch = stoch * keep[:, :, None]
-        deter = self.core(deter, stoch, prev_action)
+        h = self.core(h, stoch, prev_action)
+        if self.cfg.context:
+            ctx = torch.where(is_first[:, None], self.context(token), ctx)
+            deter = torch.cat([h, ctx], -1)
+        else:
+            deter = h
         logits = self.obslogit(self.obs_mlp(torch.cat([deter, token], -1)))
         logits = logits.reshape(-1, self.cfg.stoch, self.params_per_group)
         return deter, self.sample(logits, generator), logits
 
     def img_step(self, deter, stoch, action):
-        deter = self.core(deter, stoch, action)
+        """One prior step; the static context (if any) is carried unchanged."""
+        h = self.core(deter[:, : self.cfg.deter], stoch, action)
+        deter = torch.cat([h, deter[:, self.cfg.deter :]], -1) if self.cfg.context else h
         logits = self.prior_logits(deter)
         return deter, self.sample(logits), logits
 
     def observe(self, tokens, actions, is_first, state=None, step=None):
         """Posterior rollout over [B, T]; ``actions`` [B, T, A] are the actions *before* each step.
+        From the zero state (``state`` None) the first step counts as an episode's first, so that
+        a replayed sequence starting mid-episode sets its context from its own first frame (for the
+        rest of the state that changes nothing: it is zero already).
 
         ``step`` replaces :meth:`obs_step` (a compiled version of it, for training)."""
         b, t = is_first.shape
+        if state is None and self.cfg.context:
+            is_first = torch.cat([torch.ones_like(is_first[:, :1]), is_first[:, 1:]], 1)
         deter, stoch = self.initial(b) if state is None else state
         step = step or self.obs_step
         deters, stochs, logits = [], [], []

@@ -97,7 +97,11 @@ def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[st
     model.train(was_training)
     # the two halves of the feature apart too: is the goal carried by the GRU (deter), or only
     # coded afresh at each step in the stochastic state?
-    parts = {"deter": deter.reshape(b * t, -1), "stoch": stoch.reshape(b * t, -1)}
+    # (with a static context, rssm.context > 0, "deter" is the GRU's part and "context" the rest)
+    d = model.rssm.cfg.deter
+    parts = {"deter": deter[..., :d].reshape(b * t, -1), "stoch": stoch.reshape(b * t, -1)}
+    if model.rssm.cfg.context:
+        parts["context"] = deter[..., d:].reshape(b * t, -1)
     return goal_scores(flat["image"].numpy(), tokens.reshape(b * t, -1), feat, rec, parts)
 
 
@@ -149,6 +153,9 @@ def main() -> None:
           f"{r['rec_err_goal']:.2f}, on the agent's {r['rec_err_agent']:.2f}")  # fmt: skip
     drawn, floor = r["goal_colour_drawn"], list(gridworld.FLOOR_RGB)
     print(f"colour drawn on the goal's pixels: {drawn} (goal {list(GOAL_RGB)}, floor {floor})")
+    for name in ("deter", "stoch", "context"):
+        if f"{name}_goal_acc" in r:
+            print(f"{name} part of the posterior -> goal cell: held-out accuracy {r[f'{name}_goal_acc']:.2f}")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
     PATCH=gruprobs  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
     PATCH=retgo     python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 [probe args]
     PATCH=deterdec  python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.latent=probs
+    PATCH=ctxsg     python docs/agent/probe_wm_patched.py runs/griddense_v3_s0 1500 rssm.context=128
 
 - ``broadcast``: a spatial broadcast decoder for the image. The latent (deter ++ stoch) is projected
   to 32 features, tiled over a 16 x 16 map with two coordinate channels (x, y in [-1, 1]), then a
@@ -56,6 +57,9 @@ overrides of ``probe_wm_only.py`` instead: ``... rssm.latent=probs`` or ``rssm.l
   probe's read-outs) reads a straight-through one-hot sample drawn from them, as in the
   reference. The opposite of ``decprobs``: the decoder's noise makes the posterior commit, and a
   detail too faint for the sample can still reach deter through the GRU and be drawn from there.
+- ``ctxsg`` (with ``rssm.context``): the prior and the posterior read the static context
+  detached, so that only the decoder and the reward and continue heads shape it; the KL terms
+  then cannot trade the goal in the context for the agent's starting cell.
 - ``retgo``: a value target for the world model, as MuZero's value loss trains its representation.
   The critic head (idle in a world-model-only probe) reads the posterior feature, not detached,
   and is trained on the replay's discounted return-to-go of each step (computed once from the
@@ -331,11 +335,30 @@ def main() -> None:
 
         dreamer.Dreamer.__init__, dreamer.Dreamer.train_step = with_deter_decoder, stepping_both
         add_world_model_loss("deterdec", scale, deter_loss)
+    elif patch == "ctxsg":
+        prior_logits, init = rssm.RSSM.prior_logits, rssm.RSSM.__init__
+
+        def held_context(self, deter):  # [..., D + C] -> the same, the context detached
+            d = self.cfg.deter
+            return torch.cat([deter[..., :d], deter[..., d:].detach()], -1)
+
+        def prior_reading_held(self, deter):
+            return prior_logits(self, held_context(self, deter))
+
+        def posterior_reading_held(self, cfg, token_dim, num_actions):
+            init(self, cfg, token_dim, num_actions)
+            mlp, width = self.obs_mlp, self.deter_dim
+            # obs_mlp reads [deter ++ token]: hold the context's columns only
+            self.obs_mlp.forward = lambda x: type(mlp).forward(
+                mlp, torch.cat([held_context(self, x[..., :width]), x[..., width:]], -1)
+            )
+
+        rssm.RSSM.prior_logits, rssm.RSSM.__init__ = prior_reading_held, posterior_reading_held
     elif patch == "whiten":
         rssm.image_loss = whitened_image_loss(sys.argv[1])
     else:
-        names = "broadcast, gumbel, average, decprobs, sharpinit, argmax, reldyn, gruprobs, retgo, deterdec"
-        names += " or whiten"
+        names = "broadcast, gumbel, average, decprobs, sharpinit, argmax, reldyn, gruprobs, retgo, deterdec,"
+        names += " ctxsg or whiten"
         sys.exit(f"PATCH={patch!r}: expected PATCH={names}")
     probe = Path(__file__).with_name("probe_wm_only.py")
     sys.argv = [str(probe), *sys.argv[1:]]
