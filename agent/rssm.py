@@ -186,6 +186,10 @@ class RSSM(nn.Module):
     def feat_dim(self) -> int:
         return self.deter_dim + self.stoch_flat
 
+    def split_deter(self, deter: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The GRU's state [..., D] and the static context [..., context] (empty without one)."""
+        return deter[..., : self.cfg.deter], deter[..., self.cfg.deter :]
+
     def initial(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
         dev = self.obslogit.weight.device
         deter = torch.zeros(batch, self.deter_dim, device=dev)
@@ -238,11 +242,11 @@ class RSSM(nn.Module):
         """One posterior step. ``is_first`` [N] bool resets state and previous action to zero, and
         sets the static context (if any) from this step's ``token``."""
         keep = (~is_first).float()[:, None]
-        h, ctx = deter[:, : self.cfg.deter], deter[:, self.cfg.deter :]
+        h, ctx = self.split_deter(deter)
         h, prev_action = h * keep, prev_action * keep
         stoch = stoch * keep[:, :, None]
         h = self.core(h, stoch, prev_action)
-        if self.cfg.context:
+        if self.cfg.context:  # a first step sets the context from its own frame
             ctx = torch.where(is_first[:, None], self.context(token), ctx)
             deter = torch.cat([h, ctx], -1)
         else:
@@ -253,8 +257,9 @@ class RSSM(nn.Module):
 
     def img_step(self, deter, stoch, action):
         """One prior step; the static context (if any) is carried unchanged."""
-        h = self.core(deter[:, : self.cfg.deter], stoch, action)
-        deter = torch.cat([h, deter[:, self.cfg.deter :]], -1) if self.cfg.context else h
+        h, ctx = self.split_deter(deter)
+        h = self.core(h, stoch, action)
+        deter = torch.cat([h, ctx], -1) if self.cfg.context else h
         logits = self.prior_logits(deter)
         return deter, self.sample(logits), logits
 

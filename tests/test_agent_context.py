@@ -4,6 +4,7 @@ held after it and through imagination, absent by default."""
 import pytest
 import torch
 
+from avsn.agent.cnn import ConvDecoder
 from avsn.agent.dreamer_config import make_config
 from avsn.agent.rssm import RSSM
 
@@ -79,8 +80,6 @@ def test_later_steps_train_the_context_code_of_the_first_frame():
 
 
 def test_image_decoder_reads_the_context_in_every_channel_of_its_first_map():
-    from avsn.agent.cnn import ConvDecoder
-
     torch.manual_seed(0)
     cfg = make_config("tiny", ["dec.mults=[2,4]", "dec.bspace=4"]).dec
     deter, stoch_flat = 16, 12

@@ -98,10 +98,10 @@ def latent_report(model, batch: dict[str, torch.Tensor], encode=None) -> dict[st
     # the two halves of the feature apart too: is the goal carried by the GRU (deter), or only
     # coded afresh at each step in the stochastic state?
     # (with a static context, rssm.context > 0, "deter" is the GRU's part and "context" the rest)
-    d = model.rssm.cfg.deter
-    parts = {"deter": deter[..., :d].reshape(b * t, -1), "stoch": stoch.reshape(b * t, -1)}
+    h, ctx = model.rssm.split_deter(deter)
+    parts = {"deter": h.reshape(b * t, -1), "stoch": stoch.reshape(b * t, -1)}
     if model.rssm.cfg.context:
-        parts["context"] = deter[..., d:].reshape(b * t, -1)
+        parts["context"] = ctx.reshape(b * t, -1)
     return goal_scores(flat["image"].numpy(), tokens.reshape(b * t, -1), feat, rec, parts)
 
 

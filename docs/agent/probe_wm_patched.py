@@ -339,8 +339,8 @@ def main() -> None:
         prior_logits, init = rssm.RSSM.prior_logits, rssm.RSSM.__init__
 
         def held_context(self, deter):  # [..., D + C] -> the same, the context detached
-            d = self.cfg.deter
-            return torch.cat([deter[..., :d], deter[..., d:].detach()], -1)
+            h, ctx = self.split_deter(deter)
+            return torch.cat([h, ctx.detach()], -1)
 
         def prior_reading_held(self, deter):
             return prior_logits(self, held_context(self, deter))
